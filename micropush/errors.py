@@ -1,0 +1,63 @@
+"""The micropush exception tree.
+
+Every error micropush raises on purpose derives from :class:`MicropushError`::
+
+    MicropushError
+    ├── ConfigError            bad YAML, a bad field, a bad unit (carries file:line:column)
+    │   └── ResolutionError    an unknown macro or profile name
+    ├── MechanicsError         a geometric or mechanical input that has no solution
+    ├── HardwareError          a device refused, failed or went silent
+    │   └── SafetyViolation    a force or travel limit was (or would be) exceeded
+    └── RunError               the runtime could not carry out an experiment
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class MicropushError(Exception):
+    """Root of every error micropush raises deliberately."""
+
+
+@dataclass(frozen=True)
+class Issue:
+    """One located problem in a YAML file: where it is, which field, what was expected."""
+
+    file: str
+    line: int
+    column: int
+    field: str
+    message: str
+
+    def __str__(self) -> str:
+        where = f"{self.file}:{self.line}:{self.column}"
+        return f"{where}: {self.field}: {self.message}" if self.field else f"{where}: {self.message}"
+
+
+class ConfigError(MicropushError):
+    """A YAML contract was violated; holds one :class:`Issue` per problem found."""
+
+    def __init__(self, issues: list[Issue] | Issue) -> None:
+        self.issues: list[Issue] = [issues] if isinstance(issues, Issue) else list(issues)
+        super().__init__("\n".join(str(i) for i in self.issues))
+
+
+class ResolutionError(ConfigError):
+    """A macro or profile was named that does not exist."""
+
+
+class MechanicsError(MicropushError):
+    """Geometry or mechanics input without a solution (degenerate polygon, no supports...)."""
+
+
+class HardwareError(MicropushError):
+    """A device failed, refused a command or stopped answering."""
+
+
+class SafetyViolation(HardwareError):
+    """A force or travel limit was exceeded, or a command would exceed it."""
+
+
+class RunError(MicropushError):
+    """The runtime could not carry out the experiment."""
