@@ -1,1 +1,86 @@
-"""spec."""
+"""Pydantic models of the YAML contract: experiments, macros, hardware profiles.
+
+Every model derives from :class:`SpecModel` (unknown keys are errors). Quantities
+are strings with units in YAML and floats in SI units after validation.
+"""
+
+from micropush.spec.actions import (
+    EVENTS,
+    TERMINALS,
+    ActionSpec,
+    ApproachAction,
+    MoveAction,
+    MoveToAction,
+    TareAction,
+    WaitAction,
+)
+from micropush.spec.base import SpecModel
+from micropush.spec.detectors import DetectorSpec, ThresholdDetectorSpec
+from micropush.spec.experiment import ExperimentSpec, GoalSpec, RunSpec, RunUseSpec, WorkpieceSpec
+from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
+from micropush.spec.limits import LimitsSpec, TravelSpec
+from micropush.spec.machine import MachineSpec, StateSpec
+from micropush.spec.macro import MacroSpec, ParameterSpec
+from micropush.spec.profile import (
+    CameraSpec,
+    ContactsSpec,
+    ProfileSpec,
+    PusherSpec,
+    SensorSpec,
+    StageAxisSpec,
+    StagesSpec,
+)
+from micropush.spec.scene import (
+    FieldSpec,
+    FrictionSpec,
+    ObjectSpec,
+    PartSpec,
+    SceneSpec,
+    SupportPointSpec,
+    SupportsSpec,
+    WallSpec,
+)
+
+__all__ = [
+    "EVENTS",
+    "TERMINALS",
+    "ActionSpec",
+    "ApproachAction",
+    "CameraSpec",
+    "ContactsSpec",
+    "DetectorSpec",
+    "ExperimentSpec",
+    "FieldSpec",
+    "FrictionSpec",
+    "GoalSpec",
+    "LimitsSpec",
+    "MachineSpec",
+    "MacroSpec",
+    "MoveAction",
+    "MoveToAction",
+    "ObjectSpec",
+    "ParameterSpec",
+    "PartSpec",
+    "Pose",
+    "ProfileSpec",
+    "PusherSpec",
+    "RectangleSpec",
+    "RegularSpec",
+    "RunSpec",
+    "RunUseSpec",
+    "SceneSpec",
+    "SensorSpec",
+    "ShapeSpec",
+    "SpecModel",
+    "StageAxisSpec",
+    "StagesSpec",
+    "StateSpec",
+    "SupportPointSpec",
+    "SupportsSpec",
+    "TareAction",
+    "ThresholdDetectorSpec",
+    "TravelSpec",
+    "WaitAction",
+    "WallSpec",
+    "WorkpieceSpec",
+]

@@ -1,0 +1,84 @@
+# The default profile: the embedded quasi-static simulator in deterministic virtual time.
+# Every number is written out; each block says where its values come from.
+name: simulated
+kind: simulated
+description: >-
+  Simulated AFM-cantilever pusher, force sensor, xy stages and top-view camera,
+  calibrated against the silicon-block pushing experiments.
+
+# Rates: force, stages and detectors run at the sample rate; force is resampled to the
+# vision rate (30 Hz, as in the COF-estimation paper, sec. V-D) for vision feedback.
+# The runtime hands samples around in blocks of `block` seconds.
+sample_rate: "10 kHz"
+vision_rate: "30 Hz"
+block: "10 ms"
+pacing: virtual
+
+# Pushing paper = alignment of microparts by force-controlled pushing; COF-estimation
+# paper = force feedback pushing scheme (centre of friction, teleoperation).
+
+# Piezoresistive AFM cantilever: 8 N/m along its sensitive direction (pushing paper,
+# sec. 2). The lateral stiffness is a modelling choice (a 150 x 50 x 3 um beam is far
+# stiffer sideways); tip friction mu_c from the range 0.5-2.5 of the design; the
+# slip damping is a modelling choice for the tip's release after a slip.
+pusher:
+  stiffness: "8 N/m"
+  lateral_stiffness: "80 N/m"
+  tip_friction: 0.5
+  slip_damping: 0.15
+
+# Strain-gauge amplifier chain: 0.27 V/uN, RMS noise below 0.1 uN, 2 kHz bandwidth
+# (pushing paper, sec. 2). ADC resolution and range are those of a typical 16-bit,
+# +-10 V DAQ input; offset and its drift model the zero error removed by a tare.
+sensor:
+  sensitivity: "0.27 V/uN"
+  noise_rms: "0.05 uN"
+  bandwidth: "2 kHz"
+  adc_bits: 16
+  adc_range: "10 V"
+  offset: "0.3 uN"
+  offset_drift: "0.01 uN/s**0.5"
+
+# Stages: x is the stepper-motor micrometer stage (resolution 0.6 um, backlash 7 um,
+# pushing paper, sec. 2); y is a fine piezo stage (10 nm, no backlash, like the PI P-611
+# stages of the COF-estimation paper, sec. III). Speeds and travel are modelling choices.
+stages:
+  x:
+    resolution: "0.6 um"
+    backlash: "7 um"
+    max_speed: "2 mm/s"
+    travel: ["-5 mm", "5 mm"]
+  y:
+    resolution: "0.01 um"
+    backlash: "0 um"
+    max_speed: "2 mm/s"
+    travel: ["-5 mm", "5 mm"]
+
+# Top-view camera: 30 Hz frames (COF-estimation paper, sec. III and V-D); pixel
+# size on the substrate and pixel noise are those of a stereo microscope at mid zoom.
+camera:
+  frame_rate: "30 Hz"
+  pixel_size: "2 um"
+  pixel_noise: 0.3
+
+# Part-to-part and part-to-wall contacts: a stiff penalty contact with silicon-on-silicon
+# friction; modelling choices, not measured values.
+contacts:
+  object_stiffness: "50 N/m"
+  object_friction: 0.3
+
+# Safety limits always in force: 20 uN stays well above the 5.8 uN break-away peak of
+# the pushing paper yet far below what breaks the cantilever; travel is the stage range.
+limits:
+  force: "20 uN"
+  travel:
+    x: ["-5 mm", "5 mm"]
+    y: ["-5 mm", "5 mm"]
+
+# Default event detectors: contact when the force exceeds 0.5 uN, above the sensor
+# noise and below the 0.8 uN smallest pushing force of the pushing paper.
+detectors:
+  contact:
+    kind: threshold
+    event: contact
+    threshold: "0.5 uN"

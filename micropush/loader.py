@@ -1,0 +1,520 @@
+"""Load YAML experiments, macros and hardware profiles into specs, with located errors.
+
+YAML is read with ``yaml.SafeLoader`` at the node level, so every value keeps the
+line and column it came from; validation errors are reported as
+``file:line:column: field: message`` (:class:`~micropush.errors.Issue`), all of
+them at once. Booleans are YAML 1.2's ``true``/``false`` only, so a key such as
+``on:`` stays a string. Duplicate keys are errors.
+
+Names are resolved here too: ``use:`` macro names (recursively) and the
+experiment's ``profile``. A name is a path to an existing file (relative to the
+file that names it, or to the working directory) or a built-in name from
+:mod:`micropush.resources`; an unknown one raises
+:class:`~micropush.errors.ResolutionError` at the field that named it.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path as FsPath
+from typing import Any, Literal, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from micropush.errors import ConfigError, Issue, ResolutionError
+from micropush.resources import BuiltinKind, builtin_file, builtin_names
+from micropush.spec.experiment import ExperimentSpec, RunUseSpec
+from micropush.spec.machine import MachineSpec
+from micropush.spec.macro import MacroSpec, parameter_refs
+from micropush.spec.messages import Path, data_path, dotted, known_fields, message
+from micropush.spec.profile import ProfileSpec
+
+__all__ = [
+    "Kind",
+    "load_any",
+    "load_experiment",
+    "load_macro",
+    "load_profile",
+    "resolve_macro",
+    "resolve_macros",
+    "resolve_profile",
+]
+
+Kind = Literal["experiment", "macro", "profile"]
+Model = TypeVar("Model", bound=BaseModel)
+
+_PROFILE_KINDS = ("simulated", "pi", "rt")
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 booleans: only true/false, never yes/no/on/off."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool",
+    re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+    list("tTfF"),
+)
+
+
+@dataclass
+class Document:
+    """A YAML file as plain data, with the 1-based (line, column) of every node."""
+
+    file: str
+    path: FsPath
+    data: dict[str, Any]
+    marks: dict[Path, tuple[int, int]] = field(default_factory=dict)
+    key_marks: dict[Path, tuple[int, int]] = field(default_factory=dict)
+
+    def locate(self, path: Path, *, key: bool = False) -> tuple[int, int]:
+        """Where the node at ``path`` (its key, if ``key``) starts; else its nearest parent."""
+        if key and path in self.key_marks:
+            return self.key_marks[path]
+        while path:
+            if path in self.marks:
+                return self.marks[path]
+            path = path[:-1]
+        return self.marks.get((), (1, 1))
+
+    def issue(self, path: Path, text: str, *, key: bool = False, at: Path | None = None) -> Issue:
+        """An :class:`Issue` for ``path``, located at ``at`` (default: ``path``)."""
+        line, column = self.locate(path if at is None else at, key=key)
+        return Issue(self.file, line, column, dotted(path), text)
+
+
+def _display(path: FsPath) -> str:
+    """A path as shown in messages: relative to the working directory if inside it."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return str(path)
+    return str(path) if rel.startswith("..") else rel
+
+
+def _whole_file(file: str, text: str) -> ConfigError:
+    return ConfigError(Issue(file, 1, 1, "", text))
+
+
+def _read_text(path: FsPath, file: str) -> str:
+    if not path.exists():
+        raise _whole_file(file, "file not found")
+    if path.is_dir():
+        raise _whole_file(file, "is a directory, not a YAML file")
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise _whole_file(file, f"cannot read file: {e.strerror}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise _whole_file(file, "not a YAML file: binary content") from None
+    if "\x00" in text:
+        raise _whole_file(file, "not a YAML file: binary content")
+    if not text.strip():
+        raise _whole_file(file, "file is empty")
+    return text
+
+
+def _compose(text: str, file: str) -> Node | None:
+    loader = _Loader(text)
+    try:
+        return loader.get_single_node()
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        line, column = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+        problem = e.problem or e.context or "cannot parse"
+        raise ConfigError(Issue(file, line, column, "", f"invalid YAML: {problem}")) from None
+    except yaml.YAMLError:
+        raise _whole_file(file, "not a YAML file: unreadable characters") from None
+    finally:
+        loader.dispose()
+
+
+def _kind_of_node(node: Node) -> str:
+    if isinstance(node, SequenceNode):
+        return "a list"
+    if isinstance(node, ScalarNode):
+        return "a single value"
+    return "something else"
+
+
+class _Builder:
+    """Turns composed YAML nodes into plain data, recording marks and duplicate keys."""
+
+    def __init__(self, doc: Document) -> None:
+        self.doc = doc
+        self.loader = _Loader("")
+        self.issues: list[Issue] = []
+        self.active: set[int] = set()
+
+    def build(self, node: Node, path: Path) -> Any:
+        self.doc.marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        if id(node) in self.active:
+            self.issues.append(self.doc.issue(path, "recursive YAML alias"))
+            return None
+        self.active.add(id(node))
+        try:
+            if isinstance(node, MappingNode):
+                return self._mapping(node, path)
+            if isinstance(node, SequenceNode):
+                return [self.build(item, (*path, i)) for i, item in enumerate(node.value)]
+            return self.loader.construct_object(node, deep=True)
+        finally:
+            self.active.discard(id(node))
+
+    def _mapping(self, node: MappingNode, path: Path) -> dict[str, Any]:
+        seen: dict[str, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, ScalarNode):
+                continue
+            key = key_node.value
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                self.doc.key_marks[(*path, key)] = (line, key_node.start_mark.column + 1)
+                self.issues.append(
+                    self.doc.issue(
+                        (*path, key), f"duplicate key (first at line {seen[key]})", key=True
+                    )
+                )
+            else:
+                seen[key] = line
+        try:
+            self.loader.flatten_mapping(node)
+        except yaml.MarkedYAMLError as e:
+            self.issues.append(self.doc.issue(path, f"invalid YAML merge: {e.problem}"))
+        out: dict[str, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, ScalarNode):
+                mark = key_node.start_mark
+                self.issues.append(
+                    Issue(
+                        self.doc.file,
+                        mark.line + 1,
+                        mark.column + 1,
+                        dotted(path),
+                        "a key must be a plain name",
+                    )
+                )
+                continue
+            key = str(key_node.value)
+            child = (*path, key)
+            self.doc.key_marks.setdefault(
+                child, (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            )
+            out[key] = self.build(value_node, child)
+        return out
+
+
+def read_document(path: str | os.PathLike[str]) -> Document:
+    """Read a YAML file into a :class:`Document`; raise :class:`ConfigError` if unusable."""
+    fs_path = FsPath(path)
+    file = str(path)
+    node = _compose(_read_text(fs_path, file), file)
+    if node is None:
+        raise _whole_file(file, "file is empty")
+    if not isinstance(node, MappingNode):
+        raise _whole_file(
+            file, f"not a YAML mapping of 'key: value' lines (got {_kind_of_node(node)})"
+        )
+    doc = Document(file=file, path=fs_path.resolve(), data={})
+    builder = _Builder(doc)
+    doc.data = builder.build(node, ())
+    if builder.issues:
+        raise ConfigError(builder.issues)
+    return doc
+
+
+def _issues(doc: Document, error: ValidationError, model: type[BaseModel]) -> list[Issue]:
+    """One located :class:`Issue` per pydantic error (see module docstring)."""
+    out: list[Issue] = []
+    for err in error.errors():
+        path, is_key = data_path(err["loc"], doc.data)
+        text = message(err, known_fields(model, err["loc"]))
+        if err["type"] == "extra_forbidden" or is_key:
+            out.append(doc.issue(path, text, key=True))
+        elif err["type"] == "missing":
+            out.append(doc.issue(path, text, at=path[:-1]))
+        else:
+            out.append(doc.issue(path, text))
+    return out
+
+
+def _sorted(issues: list[Issue]) -> list[Issue]:
+    unique = list(dict.fromkeys(issues))
+    return sorted(unique, key=lambda i: (i.file, i.line, i.column))
+
+
+def _validate(doc: Document, model: type[Model]) -> Model:
+    try:
+        return model.model_validate(doc.data)
+    except ValidationError as e:
+        issues = _issues(doc, e, model)
+        if model is MacroSpec:
+            issues = _relocate_defaults(doc, issues)
+        raise ConfigError(_sorted(issues)) from None
+
+
+def _relocate_defaults(doc: Document, issues: list[Issue]) -> list[Issue]:
+    """Point errors caused by a parameter's default at that default, not at its use."""
+    refs = {dotted(("states", *p)): name for p, name in parameter_refs(doc.data.get("states"))}
+    params = doc.data.get("parameters")
+    out = []
+    for issue in issues:
+        name = refs.get(issue.field)
+        if name and isinstance(params, dict) and isinstance(params.get(name), dict):
+            at = ("parameters", name, "default")
+            if "default" in params[name] and not issue.message.startswith("unknown parameter"):
+                moved = doc.issue(at, f"{issue.message} (used by {issue.field})")
+                out.append(moved)
+                continue
+        out.append(issue)
+    return out
+
+
+# ---------------------------------------------------------------- name resolution
+
+
+@dataclass
+class _Origin:
+    """The file and field that named something, for locating resolution errors."""
+
+    doc: Document | None
+    path: Path
+    file: str = "<argument>"
+
+    def error(self, text: str) -> ResolutionError:
+        if self.doc is None:
+            return ResolutionError(Issue(self.file, 1, 1, dotted(self.path), text))
+        return ResolutionError(self.doc.issue(self.path, text))
+
+
+def _find_file(
+    kind: BuiltinKind, name: str, base_dir: FsPath | None, origin: _Origin, noun: str
+) -> FsPath:
+    candidate = FsPath(name).expanduser()
+    places = [candidate] if candidate.is_absolute() else [FsPath.cwd() / candidate]
+    if base_dir is not None and not candidate.is_absolute():
+        places.insert(0, base_dir / candidate)
+    for place in places:
+        if place.is_file():
+            return place
+    builtin = builtin_file(kind, name)
+    if builtin is not None:
+        return builtin
+    known = ", ".join(builtin_names(kind)) or "none"
+    raise origin.error(
+        f"unknown {noun} {name!r}; built-in {noun}s: {known} (or a path to a .yaml file)"
+    )
+
+
+@dataclass
+class _Resolver:
+    """Resolves ``use:`` names recursively, binding and checking each use."""
+
+    cache: dict[FsPath, tuple[MacroSpec, Document]] = field(default_factory=dict)
+    found: dict[str, MacroSpec] = field(default_factory=dict)
+
+    def macro(self, name: str, origin: _Origin) -> tuple[MacroSpec, Document]:
+        base = origin.doc.path.parent if origin.doc is not None else None
+        path = _find_file("macros", name, base, origin, "macro").resolve()
+        if path not in self.cache:
+            doc = read_document(path)
+            doc.file = _display(path)
+            self.cache[path] = (_validate(doc, MacroSpec), doc)
+        spec, doc = self.cache[path]
+        self.found.setdefault(name, spec)
+        return spec, doc
+
+    def machine(
+        self, doc: Document, at: Path, machine: MachineSpec, stack: tuple[FsPath, ...]
+    ) -> None:
+        for state, use in machine.macro_names():
+            values = machine.states[state].with_
+            self.use(doc, (*at, "states", state), use, values, stack)
+
+    def use(
+        self,
+        doc: Document,
+        at: Path,
+        name: str,
+        values: Mapping[str, object],
+        stack: tuple[FsPath, ...],
+    ) -> None:
+        spec, mdoc = self.macro(name, _Origin(doc, (*at, "use")))
+        if mdoc.path in stack:
+            chain = " -> ".join(p.stem for p in (*stack, mdoc.path))
+            raise ResolutionError(doc.issue((*at, "use"), f"macro uses itself: {chain}"))
+        unknown = [k for k in values if k not in spec.parameters]
+        if unknown:
+            takes = ", ".join(spec.parameters) or "no parameters"
+            raise ConfigError(
+                [
+                    doc.issue(
+                        (*at, "with", k),
+                        f"unknown parameter of macro {name!r}; it takes: {takes}",
+                        key=True,
+                    )
+                    for k in unknown
+                ]
+            )
+        data, origins = spec.bind_data(values)
+        try:
+            bound = MachineSpec.model_validate(data)
+        except ValidationError as e:
+            raise ConfigError(
+                _sorted(self._bound_issues(doc, at, mdoc, e, data, origins, values))
+            ) from None
+        self.machine(mdoc, (), bound, (*stack, mdoc.path))
+
+    @staticmethod
+    def _bound_issues(
+        doc: Document,
+        at: Path,
+        mdoc: Document,
+        error: ValidationError,
+        data: dict[str, Any],
+        origins: dict[Path, str],
+        values: Mapping[str, object],
+    ) -> list[Issue]:
+        """Errors of a bound macro: at the ``with`` value that caused them, else in the macro."""
+        out = []
+        for err in error.errors():
+            path, _ = data_path(err["loc"], data)
+            text = message(err, known_fields(MachineSpec, err["loc"]))
+            param = next(
+                (origins[path[:n]] for n in range(len(path), 0, -1) if path[:n] in origins), None
+            )
+            if param is not None and param in values:
+                out.append(doc.issue((*at, "with", param), f"{text} (for {dotted(path)})"))
+            else:
+                out.append(mdoc.issue(path, text))
+        return out
+
+
+# ---------------------------------------------------------------- public API
+
+
+def _experiment(doc: Document) -> ExperimentSpec:
+    spec = _validate(doc, ExperimentSpec)
+    _profile_at(spec.profile, _Origin(doc, ("profile",)))
+    resolver = _Resolver()
+    if isinstance(spec.run, RunUseSpec):
+        resolver.use(doc, ("run",), spec.run.use, spec.run.with_, ())
+    else:
+        resolver.machine(doc, ("run",), spec.run, ())
+    return spec
+
+
+def _macro(doc: Document) -> MacroSpec:
+    spec = _validate(doc, MacroSpec)
+    _Resolver().machine(doc, (), spec.machine(), (doc.path,))
+    return spec
+
+
+def _profile(doc: Document) -> ProfileSpec:
+    return _validate(doc, ProfileSpec)
+
+
+def _profile_at(name: str, origin: _Origin) -> ProfileSpec:
+    base = origin.doc.path.parent if origin.doc is not None else None
+    path = _find_file("hardware_profiles", name, base, origin, "profile")
+    doc = read_document(path)
+    doc.file = _display(path.resolve()) if origin.doc is not None else str(path)
+    return _profile(doc)
+
+
+def load_experiment(path: str | os.PathLike[str]) -> ExperimentSpec:
+    """Load and validate an experiment, resolving its profile and every ``use:`` macro."""
+    return _experiment(read_document(path))
+
+
+def load_macro(path: str | os.PathLike[str]) -> MacroSpec:
+    """Load and validate a macro (parameters at their defaults), resolving its ``use:``."""
+    return _macro(read_document(path))
+
+
+def load_profile(path: str | os.PathLike[str]) -> ProfileSpec:
+    """Load and validate a hardware profile."""
+    return _profile(read_document(path))
+
+
+def detect_kind(doc: Document) -> Kind:
+    """Tell an experiment (``run:``), a macro (``states:``) and a profile (``kind:``) apart."""
+    data = doc.data
+    if "run" in data:
+        return "experiment"
+    if "states" in data:
+        return "macro"
+    if "kind" in data and ("sensor" in data or "stages" in data or data["kind"] in _PROFILE_KINDS):
+        return "profile"
+    raise _whole_file(
+        doc.file,
+        "cannot tell what this file is: an experiment has 'run:', a macro has 'states:', "
+        "a hardware profile has 'kind:' (simulated, pi or rt)",
+    )
+
+
+def load_any(path: str | os.PathLike[str]) -> tuple[Kind, ExperimentSpec | MacroSpec | ProfileSpec]:
+    """Load an experiment, macro or profile, whichever the file's content says it is."""
+    doc = read_document(path)
+    kind = detect_kind(doc)
+    loaders = {"experiment": _experiment, "macro": _macro, "profile": _profile}
+    return kind, loaders[kind](doc)
+
+
+def resolve_profile(
+    name_or_path: str | os.PathLike[str],
+    *,
+    base_dir: str | os.PathLike[str] | None = None,
+    file: str = "<argument>",
+) -> ProfileSpec:
+    """A profile by file path or built-in name (e.g. ``"simulated"``).
+
+    An unknown name raises :class:`ResolutionError` listing the built-in names,
+    reported against ``file`` (where the name came from, e.g. a command line).
+    """
+    origin = _Origin(None, ("profile",), file)
+    if base_dir is None:
+        return _profile_at(str(name_or_path), origin)
+    candidate = FsPath(base_dir) / name_or_path
+    return _profile_at(str(candidate if candidate.is_file() else name_or_path), origin)
+
+
+def resolve_macro(
+    name: str,
+    *,
+    base_dir: str | os.PathLike[str] | None = None,
+    file: str = "<argument>",
+) -> MacroSpec:
+    """A macro by file path or built-in name, validated with its ``use:`` resolved."""
+    origin = _Origin(None, ("use",), file)
+    if base_dir is not None and (FsPath(base_dir) / name).is_file():
+        name = str(FsPath(base_dir) / name)
+    path = _find_file("macros", name, None, origin, "macro")
+    return _macro(read_document(path))
+
+
+def resolve_macros(
+    spec: ExperimentSpec | MacroSpec, base_dir: str | os.PathLike[str] | None = None
+) -> dict[str, MacroSpec]:
+    """Every macro ``spec`` uses, directly or through other macros, by the name used."""
+    resolver = _Resolver()
+    doc = Document(file="<spec>", path=FsPath(base_dir or FsPath.cwd()) / "<spec>", data={})
+    if isinstance(spec, ExperimentSpec):
+        if isinstance(spec.run, RunUseSpec):
+            resolver.use(doc, ("run",), spec.run.use, spec.run.with_, ())
+        else:
+            resolver.machine(doc, ("run",), spec.run, ())
+    else:
+        resolver.machine(doc, (), spec.machine(), ())
+    return resolver.found

@@ -1,0 +1,442 @@
+"""Compiled sample loop of the simulated pushing world (numba, no I/O).
+
+Model (see :mod:`micropush.mechanics.pushing` for the documented Python front end):
+rigid convex bodies on point supports with Coulomb friction, a compliant pusher tip,
+compliant body-body and body-wall contacts. A body is either *stuck* (it holds while
+the applied wrench lies inside its static limit surface, whose size grows with the time
+stuck: contact ageing) or *slipping* along the limit-surface normal of the applied
+wrench, with kinetic friction, its own inertia and a little damping, until its velocity
+returns to zero and it sticks again. Stick-slip, break-away peaks, separation and
+contact loss all follow from that.
+
+Array layouts (nb bodies, ns supports, nv vertices, nw walls):
+    body_f[nb, 10]: x, y, theta, vx, vy, omega, age, spare x3
+    body_i[nb, 2]:  slipping flag, spare
+    body_p[nb, 6]:  mass, inertia, L (char. length), damping c, static_ratio0, ageing
+    sup_i[ns]: body of each support; sup_f[ns, 4]: px, py (object frame), load (N), mu_k
+    verts[nv, 2] (object frame, CCW), vstart[nb], vcount[nb]
+    walls[nw, 5]: px, py, nx, ny (unit, free side), mu
+    tip_f[4]: s (along the contact edge), prev base x, prev base y, spare
+    tip_i[2]: body in contact (-1 none), edge
+    field arrays: fk[M, 2] (1/m), fw[M] (rad/s), fphi[M], famp[M]; jm[ns] jump factors;
+    ak[ns] current kinetic friction magnitudes (N); qwarm[nb, 3] scaled warm starts
+    jumps: jt[J] times, js[J] support, jf[J] factor; counters[2]: sample count, jump ptr
+    par[12]: dt, kx, ky, mu_c, k_obj, mu_obj, field_every, nsub, ageing_time, v_reg,
+             field_norm, v_stick (speed below which a decelerating body sticks)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from micropush.mechanics._kernels import gauge
+
+
+@njit(cache=True)
+def _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, t, field_norm):
+    for i in range(sup_i.shape[0]):
+        b = sup_i[i]
+        c = math.cos(body_f[b, 2])
+        s = math.sin(body_f[b, 2])
+        x = body_f[b, 0] + c * sup_f[i, 0] - s * sup_f[i, 1]
+        y = body_f[b, 1] + s * sup_f[i, 0] + c * sup_f[i, 1]
+        acc = 0.0
+        for j in range(fk.shape[0]):
+            acc += famp[j] * math.cos(fk[j, 0] * x + fk[j, 1] * y + fw[j] * t + fphi[j])
+        ak[i] = sup_f[i, 3] * sup_f[i, 2] * jm[i] * math.exp(acc - field_norm)
+
+
+@njit(cache=True)
+def _world_vertex(body_f, verts, b, k):
+    c = math.cos(body_f[b, 2])
+    s = math.sin(body_f[b, 2])
+    return (
+        body_f[b, 0] + c * verts[k, 0] - s * verts[k, 1],
+        body_f[b, 1] + s * verts[k, 0] + c * verts[k, 1],
+    )
+
+
+@njit(cache=True)
+def _to_body(body_f, b, x, y):
+    c = math.cos(body_f[b, 2])
+    s = math.sin(body_f[b, 2])
+    dx = x - body_f[b, 0]
+    dy = y - body_f[b, 1]
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@njit(cache=True)
+def _inside_depth(verts, v0, vn, px, py):
+    """Penetration depth of body-frame point p into a CCW convex polygon (<=0: outside)."""
+    depth = math.inf
+    edge = -1
+    for e in range(vn):
+        ax = verts[v0 + e, 0]
+        ay = verts[v0 + e, 1]
+        bx = verts[v0 + (e + 1) % vn, 0]
+        by = verts[v0 + (e + 1) % vn, 1]
+        ex = bx - ax
+        ey = by - ay
+        ln = math.sqrt(ex * ex + ey * ey)
+        # inward distance from edge e
+        d = (ex * (py - ay) - ey * (px - ax)) / ln
+        if d < depth:
+            depth = d
+            edge = e
+    return depth, edge
+
+
+@njit(cache=True)
+def _add_wrench(w, b, body_f, px, py, fx, fy):
+    w[b, 0] += fx
+    w[b, 1] += fy
+    w[b, 2] += (px - body_f[b, 0]) * fy - (py - body_f[b, 1]) * fx
+
+
+@njit(cache=True)
+def _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par):
+    """Update the tip contact for base (bx, by); return force on the body and the point."""
+    kx = par[1]
+    ky = par[2]
+    mu_c = par[3]
+    nb = body_f.shape[0]
+    if tip_i[0] < 0:
+        pbx = tip_f[1]
+        pby = tip_f[2]
+        for b in range(nb):
+            v0 = vstart[b]
+            vn = vcount[b]
+            lx, ly = _to_body(body_f, b, bx, by)
+            depth, emin = _inside_depth(verts, v0, vn, lx, ly)
+            if depth <= 0.0:
+                continue
+            ox, oy = _to_body(body_f, b, pbx, pby)
+            edge = emin
+            for e in range(vn):
+                ax = verts[v0 + e, 0]
+                ay = verts[v0 + e, 1]
+                ex = verts[v0 + (e + 1) % vn, 0] - ax
+                ey = verts[v0 + (e + 1) % vn, 1] - ay
+                if ex * (oy - ay) - ey * (ox - ax) < 0.0:
+                    # previous point outside edge e: entered through it if crossing lies on it
+                    dx = lx - ox
+                    dy = ly - oy
+                    den = ex * dy - ey * dx
+                    if den != 0.0:
+                        u = (ex * (ay - oy) - ey * (ax - ox)) / den
+                        sx = ox + u * dx - ax
+                        sy = oy + u * dy - ay
+                        s_e = (sx * ex + sy * ey) / (ex * ex + ey * ey)
+                        if 0.0 <= s_e <= 1.0:
+                            edge = e
+                            break
+            ax = verts[v0 + edge, 0]
+            ay = verts[v0 + edge, 1]
+            ex = verts[v0 + (edge + 1) % vn, 0] - ax
+            ey = verts[v0 + (edge + 1) % vn, 1] - ay
+            ln = math.sqrt(ex * ex + ey * ey)
+            s = ((lx - ax) * ex + (ly - ay) * ey) / ln
+            tip_i[0] = b
+            tip_i[1] = edge
+            tip_f[0] = min(max(s, 0.0), ln)
+            break
+    tip_f[1] = bx
+    tip_f[2] = by
+    b = tip_i[0]
+    if b < 0:
+        return 0.0, 0.0, 0.0, 0.0
+    edge = tip_i[1]
+    v0 = vstart[b]
+    vn = vcount[b]
+    ax = verts[v0 + edge, 0]
+    ay = verts[v0 + edge, 1]
+    ex = verts[v0 + (edge + 1) % vn, 0] - ax
+    ey = verts[v0 + (edge + 1) % vn, 1] - ay
+    ln = math.sqrt(ex * ex + ey * ey)
+    c = math.cos(body_f[b, 2])
+    sn = math.sin(body_f[b, 2])
+    tx = (c * ex - sn * ey) / ln
+    ty = (sn * ex + c * ey) / ln
+    nx = -ty  # inward normal of a CCW edge
+    ny = tx
+    for _ in range(2):
+        s = tip_f[0]
+        cbx = ax + s * ex / ln
+        cby = ay + s * ey / ln
+        cx = body_f[b, 0] + c * cbx - sn * cby
+        cy = body_f[b, 1] + sn * cbx + c * cby
+        fx = kx * (bx - cx)
+        fy = ky * (by - cy)
+        fn = fx * nx + fy * ny
+        if fn <= 0.0:
+            tip_i[0] = -1
+            return 0.0, 0.0, 0.0, 0.0
+        ft = fx * tx + fy * ty
+        if abs(ft) <= mu_c * fn * (1.0 + 1e-12):
+            return fx, fy, cx, cy
+        sg = 1.0 if ft > 0.0 else -1.0
+        ktt = kx * tx * tx + ky * ty * ty
+        knt = kx * nx * tx + ky * ny * ty
+        den = ktt - sg * mu_c * knt
+        if den <= 0.0:
+            den = ktt
+        s_new = s + (ft - sg * mu_c * fn) / den
+        if s_new < 0.0 or s_new > ln:
+            tip_i[0] = -1
+            return 0.0, 0.0, 0.0, 0.0
+        tip_f[0] = s_new
+    return fx, fy, cx, cy
+
+
+@njit(cache=True)
+def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w, touch):
+    """Total contact wrench on every body (into w) and the tip force; touch[b] = obstacle."""
+    nb = body_f.shape[0]
+    k_obj = par[4]
+    mu_obj = par[5]
+    v_reg = par[9]
+    for b in range(nb):
+        w[b, 0] = 0.0
+        w[b, 1] = 0.0
+        w[b, 2] = 0.0
+        touch[b] = 0
+    fx, fy, cx, cy = _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par)
+    if tip_i[0] >= 0:
+        _add_wrench(w, tip_i[0], body_f, cx, cy, fx, fy)
+    for b in range(nb):
+        for k in range(vstart[b], vstart[b] + vcount[b]):
+            px, py = _world_vertex(body_f, verts, b, k)
+            for j in range(walls.shape[0]):
+                nx = walls[j, 2]
+                ny = walls[j, 3]
+                d = (walls[j, 0] - px) * nx + (walls[j, 1] - py) * ny
+                if d > 0.0:
+                    fn = k_obj * d
+                    tx = -ny
+                    ty = nx
+                    # vertex velocity from the body's slip twist
+                    vx = body_f[b, 3] - body_f[b, 5] * (py - body_f[b, 1])
+                    vy = body_f[b, 4] + body_f[b, 5] * (px - body_f[b, 0])
+                    vt = vx * tx + vy * ty
+                    ft = -walls[j, 4] * fn * math.tanh(vt / v_reg)
+                    _add_wrench(w, b, body_f, px, py, fn * nx + ft * tx, fn * ny + ft * ty)
+                    touch[b] = 1
+            for m in range(nb):
+                if m == b:
+                    continue
+                lx, ly = _to_body(body_f, m, px, py)
+                depth, e = _inside_depth(verts, vstart[m], vcount[m], lx, ly)
+                if depth <= 0.0:
+                    continue
+                a0 = vstart[m] + e
+                a1 = vstart[m] + (e + 1) % vcount[m]
+                ex = verts[a1, 0] - verts[a0, 0]
+                ey = verts[a1, 1] - verts[a0, 1]
+                ln = math.sqrt(ex * ex + ey * ey)
+                c = math.cos(body_f[m, 2])
+                sn = math.sin(body_f[m, 2])
+                onx = (c * ey - sn * -ex) / ln  # outward normal of m's edge, world
+                ony = (sn * ey + c * -ex) / ln
+                fn = k_obj * depth
+                _add_wrench(w, b, body_f, px, py, fn * onx, fn * ony)
+                _add_wrench(w, m, body_f, px, py, -fn * onx, -fn * ony)
+                touch[b] = 1
+                touch[m] = 1
+    return fx, fy
+
+
+@njit(cache=True)
+def _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a):
+    """World offsets (from the CM) and kinetic magnitudes of body b's supports."""
+    c = math.cos(body_f[b, 2])
+    s = math.sin(body_f[b, 2])
+    n = 0
+    for i in range(sup_i.shape[0]):
+        if sup_i[i] == b:
+            rx[n] = c * sup_f[i, 0] - s * sup_f[i, 1]
+            ry[n] = s * sup_f[i, 0] + c * sup_f[i, 1]
+            a[n] = ak[i]
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _start_slip(body_f, body_p, b, q_scaled, v_start):
+    """Set a tiny initial velocity along the scaled limit-surface normal q_scaled."""
+    L = body_p[b, 2]
+    vx = q_scaled[0]
+    vy = q_scaled[1]
+    om = q_scaled[2] / L
+    rg2 = body_p[b, 1] / body_p[b, 0]
+    nrm = math.sqrt(vx * vx + vy * vy + om * om * rg2)
+    body_f[b, 3] = v_start * vx / nrm
+    body_f[b, 4] = v_start * vy / nrm
+    body_f[b, 5] = v_start * om / nrm
+
+
+@njit(cache=True)
+def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, v_stick):
+    """One explicit step of a slipping body; returns False when it sticks again."""
+    vx = body_f[b, 3]
+    vy = body_f[b, 4]
+    om = body_f[b, 5]
+    mass = body_p[b, 0]
+    inertia = body_p[b, 1]
+    rg2 = inertia / mass
+    c = body_p[b, 3]
+    speed = math.sqrt(vx * vx + vy * vy + rg2 * om * om)
+    reg = (0.05 * speed) ** 2
+    fx = 0.0
+    fy = 0.0
+    ft = 0.0
+    for i in range(n):
+        ux = vx - om * ry[i]
+        uy = vy + om * rx[i]
+        s = math.sqrt(ux * ux + uy * uy + reg)
+        if s == 0.0:
+            continue
+        ux = a[i] * ux / s
+        uy = a[i] * uy / s
+        fx -= ux
+        fy -= uy
+        ft -= rx[i] * uy - ry[i] * ux
+    nvx = vx + h * (wx + fx - c * vx) / mass
+    nvy = vy + h * (wy + fy - c * vy) / mass
+    nom = om + h * (wt + ft - c * rg2 * om) / inertia
+    along = nvx * vx + nvy * vy + rg2 * nom * om
+    nspeed = math.sqrt(nvx * nvx + nvy * nvy + rg2 * nom * nom)
+    if along <= 0.0 or (nspeed < v_stick and nspeed < speed):
+        body_f[b, 3] = 0.0
+        body_f[b, 4] = 0.0
+        body_f[b, 5] = 0.0
+        return False
+    body_f[b, 3] = nvx
+    body_f[b, 4] = nvy
+    body_f[b, 5] = nom
+    body_f[b, 0] += h * nvx
+    body_f[b, 1] += h * nvy
+    body_f[b, 2] += h * nom
+    return True
+
+
+@njit(cache=True)
+def step_block(
+    base,
+    t0,
+    body_f,
+    body_i,
+    body_p,
+    sup_i,
+    sup_f,
+    verts,
+    vstart,
+    vcount,
+    walls,
+    tip_f,
+    tip_i,
+    fk,
+    fw,
+    fphi,
+    famp,
+    jm,
+    ak,
+    qwarm,
+    jt,
+    js,
+    jf,
+    counters,
+    par,
+    out_force,
+    out_pose,
+    out_contact,
+    out_touch,
+    out_slip,
+):
+    """Advance the world by base.shape[0] samples; base[k] is the pusher base at sample k."""
+    n = base.shape[0]
+    nb = body_f.shape[0]
+    ns = sup_i.shape[0]
+    dt = par[0]
+    field_every = int(par[6])
+    nsub = int(par[7])
+    ageing_time = par[8]
+    field_norm = par[10]
+    v_stick = par[11]
+    w = np.zeros((nb, 3))
+    touch = np.zeros(nb, np.int64)
+    rx = np.empty(ns)
+    ry = np.empty(ns)
+    a = np.empty(ns)
+    qtmp = np.zeros(3)
+    h = dt / nsub
+    for k in range(n):
+        t = t0 + (k + 1) * dt
+        refresh = counters[0] % field_every == 0
+        while counters[1] < jt.shape[0] and jt[counters[1]] <= t:
+            jm[js[counters[1]]] *= jf[counters[1]]
+            counters[1] += 1
+            refresh = True
+        if refresh:
+            _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, t, field_norm)
+        counters[0] += 1
+        b0x = tip_f[1]
+        b0y = tip_f[2]
+        b1x = base[k, 0]
+        b1y = base[k, 1]
+        any_slip = False
+        for b in range(nb):
+            if body_i[b, 0] == 1:
+                any_slip = True
+        if any_slip:
+            for j in range(nsub):
+                u = (j + 1.0) / nsub
+                bx = b0x + u * (b1x - b0x)
+                by = b0y + u * (b1y - b0y)
+                _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w, touch)
+                still = False
+                for b in range(nb):
+                    if body_i[b, 0] != 1:
+                        continue
+                    m = _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a)
+                    if _slip_substep(
+                        body_f, body_p, b, rx, ry, a, m, w[b, 0], w[b, 1], w[b, 2], h, v_stick
+                    ):
+                        still = True
+                    else:
+                        body_i[b, 0] = 0
+                        body_f[b, 6] = 0.0
+                if not still:
+                    break
+        fx, fy = _contacts(
+            body_f, verts, vstart, vcount, walls, tip_f, tip_i, b1x, b1y, par, w, touch
+        )
+        for b in range(nb):
+            if body_i[b, 0] == 1:
+                continue
+            body_f[b, 6] += dt
+            if w[b, 0] == 0.0 and w[b, 1] == 0.0 and w[b, 2] == 0.0:
+                continue
+            m = _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a)
+            ratio = body_p[b, 4] + body_p[b, 5] * math.log1p(body_f[b, 6] / ageing_time)
+            for i in range(m):
+                a[i] *= ratio
+            for c3 in range(3):
+                qtmp[c3] = qwarm[b, c3]
+            g = gauge(rx[:m], ry[:m], a[:m], body_p[b, 2], w[b, 0], w[b, 1], w[b, 2], qtmp, 4)
+            for c3 in range(3):
+                qwarm[b, c3] = qtmp[c3]
+            if g >= 1.0:
+                body_i[b, 0] = 1
+                _start_slip(body_f, body_p, b, qtmp, 1e-3 * v_stick)
+        out_force[k, 0] = fx
+        out_force[k, 1] = fy
+        for b in range(nb):
+            out_pose[k, b, 0] = body_f[b, 0]
+            out_pose[k, b, 1] = body_f[b, 1]
+            out_pose[k, b, 2] = body_f[b, 2]
+        out_contact[k] = tip_i[0] + 1
+        out_touch[k] = touch[0]
+        out_slip[k] = body_i[0, 0]

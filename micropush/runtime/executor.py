@@ -1,0 +1,293 @@
+"""Execute an experiment's state machine against a rig, block by block.
+
+States only *describe* actions; this executor carries them out through a registry of
+action handlers (``tare``, ``wait``, ``move_to``, ``approach``, ``move``), each built on
+one primitive, the guarded move: move along a line at a speed until one of a set of
+events, the end of the move, or the force limit. Detectors run on whole blocks; when
+one fires, the rig is restored to the block's start and re-stepped up to the exact
+sample of the event, where motion stops. The state machine (``transitions``) reacts to
+the outcome events only; its transitions are recorded.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from transitions import Machine
+
+from micropush.errors import ConfigError, Issue, RunError, SafetyViolation
+from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
+from micropush.runtime.safety import Supervisor
+from micropush.signals.events import Event
+from micropush.signals.threshold import ThresholdDetector
+
+TERMINAL = ("succeeded", "failed", "aborted")
+EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0),
+                   "right": (1.0, 0.0)}
+
+
+class Abort(Exception):
+    """Raised inside the executor to end the run as ``aborted``."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+@dataclass
+class Outcome:
+    """How an action ended: the event name the state machine reacts to."""
+
+    event: str
+    detail: str = ""
+
+
+class _Model:
+    """The object whose ``state`` the transitions machine drives."""
+
+    state: str
+
+
+class Executor:
+    """Runs state machines on a rig, records blocks, events and transitions."""
+
+    def __init__(
+        self,
+        rig: Any,
+        recorder: Any,
+        supervisor: Supervisor,
+        detectors: dict[str, ThresholdDetector],
+        workpiece: Any,
+        block_samples: int,
+        resolve_macro: Callable[[str], Any],
+        on_block: Callable[[float, str], None] | None = None,
+        pacer: Any = None,
+    ) -> None:
+        self.rig = rig
+        self.recorder = recorder
+        self.supervisor = supervisor
+        self.detectors = detectors
+        self.workpiece = workpiece
+        self.block = block_samples
+        self.resolve_macro = resolve_macro
+        self.on_block = on_block
+        self.pacer = pacer
+        self.tare_offset = 0.0
+        self.max_force = 0.0
+        self.event_counts: Counter[str] = Counter()
+        self.state_path = ""
+        self.failure_detail = ""
+        self.handlers: dict[str, Callable[[Any], Outcome]] = {
+            "tare": self._tare,
+            "wait": self._wait,
+            "move_to": self._move_to,
+            "approach": self._approach,
+            "move": self._move,
+        }
+
+    # ------------------------------------------------------------------ machine
+    def run_machine(self, machine: Any, name: str) -> str:
+        """Run a machine spec to a terminal state and return that state's name."""
+        states = list(machine.states)
+        model = _Model()
+        transitions = [
+            {"trigger": event, "source": src, "dest": dst}
+            for src, st in machine.states.items()
+            for event, dst in st.on.items()
+        ]
+        fsm = Machine(model=model, states=[*states, *TERMINAL], initial=machine.initial,
+                      transitions=transitions, auto_transitions=False,
+                      ignore_invalid_triggers=False)
+        parent = self.state_path
+        while model.state not in TERMINAL:
+            current = model.state
+            self.state_path = f"{parent}/{name}.{current}" if parent else f"{name}.{current}"
+            spec = machine.states[current]
+            outcome = self._execute_state(spec)
+            if outcome.event not in spec.on:
+                self.state_path = parent
+                self._transition(current, "failed", outcome.event,
+                                 f"no transition for {outcome.event!r} in state {current!r}")
+                return "failed"
+            model.trigger(outcome.event)  # type: ignore[attr-defined]
+            self._transition(current, model.state, outcome.event, outcome.detail)
+        self.state_path = parent
+        return model.state
+
+    def _execute_state(self, spec: Any) -> Outcome:
+        if spec.use is not None:
+            macro = self.resolve_macro(spec.use)
+            result = self.run_machine(macro.bind(dict(spec.with_)), spec.use)
+            if result == "aborted":
+                raise Abort(f"macro {spec.use!r} aborted")
+            return Outcome(result)
+        return self.handlers[spec.action.kind](spec.action)
+
+    def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
+        if dst == "failed":
+            self.failure_detail = f"{src}: {detail or event}"
+        self.recorder.transition({"t": self.rig.time, "machine": self.state_path or "run",
+                                  "from": src, "to": dst, "event": event, "detail": detail})
+
+    # ------------------------------------------------------------------ actions
+    def _tare(self, action: Any) -> Outcome:
+        n = max(1, round(action.duration * self.rig.sample_rate_Hz))
+        forces = []
+        while n > 0:
+            blk = self._step(min(n, self.block))
+            forces.append(blk.force)
+            n -= len(blk)
+        self.tare_offset = float(np.mean(np.concatenate(forces)))
+        self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, 0))
+        return Outcome("done")
+
+    def _wait(self, action: Any) -> Outcome:
+        n = round(action.duration * self.rig.sample_rate_Hz)
+        while n > 0:
+            blk = self._guarded_block(min(n, self.block), set())
+            if isinstance(blk, Outcome):
+                return blk
+            n -= len(blk)
+        return Outcome("done")
+
+    def _move_to(self, action: Any) -> Outcome:
+        return self.guarded_move((action.x, action.y), action.speed, {"contact"})
+
+    def _approach(self, action: Any) -> Outcome:
+        wp = self.workpiece
+        v = wp.shape.vertices()
+        pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
+        edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
+        point = edge_point(v, pose, edge, action.offset)
+        normal = outward_normals(v)[edge] @ rotation(pose[2]).T
+        start = point + action.standoff * normal
+        out = self.guarded_move(tuple(start), max(action.speed, 1e-3), {"contact"})
+        if out.event != "done":
+            return Outcome("failed", f"touched something ({out.event}) on the way to the "
+                                     "approach start")
+        target = start - (action.standoff + action.max_distance) * normal
+        travel = self.guarded_move(tuple(target), action.speed, set(action.until))
+        if travel.event == "done":
+            return Outcome("distance", "no contact within max_distance")
+        return travel
+
+    def _move(self, action: Any) -> Outcome:
+        x, y = self.rig.position()
+        d = np.array([math.sin(action.alpha), math.cos(action.alpha)])
+        target = (x + action.distance * d[0], y + action.distance * d[1])
+        return self.guarded_move(target, action.speed, set(action.until))
+
+    # ---------------------------------------------------------------- primitive
+    def guarded_move(self, target: tuple[float, float], speed: float,
+                     until: set[str]) -> Outcome:
+        """Move the pusher base to ``target`` (m) at ``speed`` (m/s) until an event.
+
+        Returns ``done`` when the target is reached or the event that ended the move;
+        the force limit and travel box always apply (a violation aborts the run).
+        """
+        try:
+            self.supervisor.check_target(target)
+        except SafetyViolation as exc:
+            raise Abort(str(exc)) from exc
+        x, y = self.rig.position()
+        distance = math.hypot(target[0] - x, target[1] - y)
+        timeout = self.rig.time + 2.0 * distance / speed + 1.0
+        self.rig.move(target, speed)
+        while True:
+            out = self._guarded_block(self.block, until)
+            if isinstance(out, Outcome):
+                return out
+            if not self.rig.is_moving():
+                return Outcome("done")
+            if self.rig.time > timeout:
+                self.rig.stop()
+                self._event(Event("timeout", self.rig.time, "runtime", distance, 0))
+                return Outcome("timeout")
+
+    def _guarded_block(self, n: int, until: set[str]) -> Any:
+        """Step one block; on the first event of interest, end exactly at its sample."""
+        active = [d for d in self.detectors.values() if d.event in until]
+        active.append(self.supervisor.force_detector)
+        snap = self.rig.snapshot()
+        det_snaps = [d.snapshot() for d in active]
+        blk = self.rig.step(n)
+        first: Event | None = None
+        if not np.all(np.isfinite(blk.force)):
+            k = int(np.flatnonzero(~np.isfinite(blk.force))[0])
+            first = Event("fault", float(blk.t[k]), "runtime", float("nan"), k)
+        tared = blk.force - self.tare_offset
+        for d in active:
+            ev = d.process(blk.t, tared)
+            if ev is not None and (first is None or ev.sample < first.sample):
+                first = ev
+        if first is None:
+            self._record(blk)
+            return blk
+        self.rig.restore(snap)
+        for d, s in zip(active, det_snaps, strict=True):
+            d.restore(s)
+        blk = self.rig.step(first.sample + 1)
+        for d in active:
+            d.process(blk.t, blk.force - self.tare_offset)
+        self.rig.stop()
+        self._record(blk)
+        self._event(first)
+        if first.type == "force_limit":
+            raise Abort(f"force limit {self.supervisor.limits.force * 1e6:.1f} uN reached: "
+                        f"{first.value * 1e6:.2f} uN at t = {first.t:.4f} s")
+        if first.type == "fault":
+            raise Abort(f"sensor fault (non-finite sample) at t = {first.t:.4f} s")
+        return Outcome(first.type, first.detector)
+
+    def _step(self, n: int) -> Any:
+        blk = self.rig.step(n)
+        self._record(blk)
+        return blk
+
+    def _record(self, blk: Any) -> None:
+        finite = blk.force[np.isfinite(blk.force)]
+        if len(finite):
+            self.max_force = max(self.max_force, float(np.max(np.abs(finite - self.tare_offset))))
+        self.recorder.append(self.channels_of(blk), float(blk.t[-1]))
+        for fr in blk.frames:
+            self.recorder.append_frames([fr.t], [fr.vertices_m], [fr.pose_estimate],
+                                        float(blk.t[-1]))
+        if self.pacer is not None:
+            self.pacer.wait_until(float(blk.t[-1]))
+        if self.on_block is not None:
+            self.on_block(float(blk.t[-1]), self.state_path)
+
+    @staticmethod
+    def channels_of(blk: Any) -> dict[str, np.ndarray]:
+        out = {"t": blk.t, "force": blk.force, "stage": blk.stage}
+        for name in ("force_true", "stage_actual", "pose_true", "contact", "obstacle",
+                     "slipping"):
+            value = getattr(blk, name)
+            if value is not None:
+                out[name] = value
+        return out
+
+    def _event(self, ev: Event) -> None:
+        self.event_counts[ev.type] += 1
+        rec = ev.as_record()
+        rec["state"] = self.state_path
+        self.recorder.event(rec)
+
+
+def build_detectors(specs: dict[str, Any]) -> dict[str, ThresholdDetector]:
+    """Detectors by name from their specs (only the fixed threshold kind exists yet)."""
+    out: dict[str, ThresholdDetector] = {}
+    for name, spec in specs.items():
+        if spec.kind != "threshold":
+            raise ConfigError(Issue("<experiment>", 1, 1, f"detectors.{name}.kind",
+                                    f"unknown detector kind {spec.kind!r}"))
+        out[name] = ThresholdDetector(name, spec.event, spec.threshold)
+    return out
+
+
+__all__ = ["Abort", "Executor", "Outcome", "RunError", "build_detectors"]

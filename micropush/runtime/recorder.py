@@ -1,0 +1,696 @@
+"""The run recorder: writes a run directory as a run goes, so a crash loses little.
+
+Layout of a run directory (file names in :mod:`micropush.report.summary`)::
+
+    experiment.yaml     resolved experiment, SI values        write_resolved()
+    profile.yaml        resolved hardware profile, SI values  write_resolved()
+    signals.h5          sampled signals and camera frames     append(), append_frames()
+    events.jsonl        one JSON object per line              event()
+    transitions.jsonl   one JSON object per line              transition()
+    summary.json        written last, atomically              finish()
+
+``signals.h5`` layout::
+
+    /                   attrs: sample_rate_Hz, micropush_version, created (ISO 8601, UTC)
+    /samples/<channel>  (n,) or (n, width), chunks of 4096 rows, attr unit
+    /frames/t           (n,) s
+    /frames/pose        (n, 3) m, m, rad
+    /frames/vertices    (n, k, 2) m           only when frame_vertices is given
+
+Crash safety: the HDF5 file is written in SWMR mode (``libver="latest"``), so it is
+consistent on disk after every flush; a reader can open it while it is written and a
+process killed between flushes leaves a file readable up to the last flush (open it
+with :func:`micropush.report.summary.open_signals`). The file is flushed whenever
+``flush_interval_s`` of *run time* has passed since the last flush (virtual time in a
+simulation, so flushing does not depend on how fast the host is) and on close. Rows
+wait in memory between flushes and are written in one batch per dataset at each flush
+(or as soon as 4096 sample rows / 256 frames have gathered), so a flush is also the
+moment rows become visible to readers. JSON
+lines are flushed to the OS as each one is written (and fsync'ed with ``fsync=True``).
+
+Determinism: no wall-clock value goes into a dataset. The only one in the file is the
+root attribute ``created``, which ``deterministic=True`` leaves out; then two
+recordings of the same data give byte-identical ``signals.h5`` files.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import enum
+import json
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any, Self
+
+import h5py
+import numpy as np
+import numpy.typing as npt
+import yaml
+from pydantic import ValidationError
+
+from micropush import __version__
+from micropush.errors import RunError
+from micropush.report.summary import (
+    EVENTS_FILE,
+    EXPERIMENT_FILE,
+    PROFILE_FILE,
+    SIGNALS_FILE,
+    SUMMARY_FILE,
+    TRANSITIONS_FILE,
+    Summary,
+)
+
+__all__ = ["SAMPLE_CHUNK_ROWS", "Channel", "Recorder", "to_jsonable"]
+
+#: Rows per HDF5 chunk of a sample channel.
+SAMPLE_CHUNK_ROWS = 4096
+
+#: Rows per HDF5 chunk of the frame datasets (camera frames are far rarer than samples).
+_FRAME_CHUNK_ROWS = 256
+
+#: Slack on the flush cadence, in s of run time: run times built by adding up block
+#: durations come out a hair short (10 × 0.01 s = 0.0999…), which must still count.
+_FLUSH_SLACK_S = 1e-9
+
+_RESOLVED_HEADER = (
+    "# micropush resolved {what}; all values are in SI units (m, s, N, kg, rad, Hz)\n"
+)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One sampled signal: a dataset ``/samples/<name>`` in ``signals.h5``.
+
+    Attributes:
+        name: dataset name; non-empty, no ``/``.
+        unit: SI unit, stored as the dataset attribute ``unit`` (e.g. ``"N"``, ``"m"``,
+            ``"m,m,rad"`` for a pose; ``""`` for a dimensionless or integer flag).
+        dtype: element type (numeric or bool); normalised to a :class:`numpy.dtype`.
+        width: values per row; 1 gives a dataset of shape (n,), more gives (n, width).
+    """
+
+    name: str
+    unit: str
+    dtype: npt.DTypeLike = np.float64
+    width: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name or self.name in {".", ".."}:
+            raise RunError(f"channel name {self.name!r}: must be non-empty and contain no '/'")
+        if not isinstance(self.width, int) or isinstance(self.width, bool) or self.width < 1:
+            raise RunError(f"channel {self.name!r}: width must be an int >= 1, got {self.width!r}")
+        try:
+            dtype = np.dtype(self.dtype)
+        except TypeError as exc:
+            raise RunError(f"channel {self.name!r}: bad dtype {self.dtype!r}") from exc
+        if dtype.kind not in "biuf":
+            raise RunError(f"channel {self.name!r}: dtype must be bool, int or float, got {dtype}")
+        object.__setattr__(self, "dtype", dtype)
+
+    @property
+    def np_dtype(self) -> np.dtype[Any]:
+        """The element type as a :class:`numpy.dtype`."""
+        return np.dtype(self.dtype)
+
+    @property
+    def row_shape(self) -> tuple[int, ...]:
+        """Shape of one row: ``()`` for width 1, else ``(width,)``."""
+        return () if self.width == 1 else (self.width,)
+
+
+class Recorder:
+    """Writes one run directory; see the module docstring for the layout.
+
+    Use as a context manager, or call :meth:`finish` (normal end) or :meth:`close`.
+    On an exception inside ``with`` the signal file is still flushed and closed; no
+    ``summary.json`` is written unless :meth:`finish` was called.
+
+    Args:
+        run_dir: directory of the run; created if missing, must not hold a run already.
+        channels: the sampled signals, in order; names must be unique.
+        frame_vertices: vertices per outline in ``/frames/vertices``, or ``None`` if the
+            run records no outlines (frames then carry only ``t`` and ``pose``).
+        flush_interval_s: run time between flushes of ``signals.h5``, in s (>= 0; 0
+            flushes on every :meth:`append`).
+        sample_rate_Hz: nominal sample rate, in Hz, stored as a root attribute (NaN if
+            not given).
+        deterministic: leave out the wall-clock ``created`` attribute, so identical
+            inputs give byte-identical files.
+        fsync: ``os.fsync`` every JSON line (and the directory on :meth:`finish`);
+            slower, survives a power loss rather than just a process crash.
+        on_flush: called with the run time (s) after each flush of ``signals.h5``.
+
+    Raises:
+        RunError: bad arguments, or ``run_dir`` already holds a run record.
+    """
+
+    def __init__(
+        self,
+        run_dir: Path | str,
+        channels: Sequence[Channel],
+        frame_vertices: int | None,
+        flush_interval_s: float = 0.1,
+        *,
+        sample_rate_Hz: float | None = None,
+        deterministic: bool = False,
+        fsync: bool = False,
+        on_flush: Callable[[float], None] | None = None,
+    ) -> None:
+        self._run_dir = Path(run_dir)
+        self._channels: tuple[Channel, ...] = tuple(channels)
+        _check_channels(self._channels)
+        if frame_vertices is not None and (
+            not isinstance(frame_vertices, int)
+            or isinstance(frame_vertices, bool)
+            or frame_vertices < 1
+        ):
+            raise RunError(f"frame_vertices must be None or an int >= 1, got {frame_vertices!r}")
+        if not (math.isfinite(flush_interval_s) and flush_interval_s >= 0.0):
+            raise RunError(f"flush_interval_s must be finite and >= 0, got {flush_interval_s!r}")
+        rate = math.nan if sample_rate_Hz is None else float(sample_rate_Hz)
+        self._frame_vertices = frame_vertices
+        self._flush_interval_s = float(flush_interval_s)
+        self._fsync = fsync
+        self._on_flush = on_flush
+
+        self._samples = 0
+        self._frames = 0
+        # Rows wait in memory and reach the file in batches (at each flush, or once a
+        # chunk's worth has gathered): far fewer HDF5 calls than one write per block.
+        self._pending_samples: list[dict[str, np.ndarray]] = []
+        self._pending_sample_rows = 0
+        self._written_samples = 0
+        self._pending_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
+        self._pending_frame_rows = 0
+        self._written_frames = 0
+        self._flush_count = 0
+        self._last_run_time_s = -math.inf
+        self._last_flush_run_time_s = 0.0
+        self._finished = False
+        self._h5: h5py.File | None = None
+        self._events: IO[bytes] | None = None
+        self._transitions: IO[bytes] | None = None
+
+        self._run_dir.mkdir(parents=True, exist_ok=True)
+        existing = [
+            name
+            for name in (SIGNALS_FILE, EVENTS_FILE, TRANSITIONS_FILE, SUMMARY_FILE)
+            if (self._run_dir / name).exists()
+        ]
+        if existing:
+            raise RunError(
+                f"{self._run_dir}: already holds a run record ({', '.join(existing)}); "
+                "use a new run directory"
+            )
+        try:
+            self._h5 = self._create_signal_file(rate, deterministic)
+            self._events = open(self._run_dir / EVENTS_FILE, "xb")  # noqa: SIM115
+            self._transitions = open(self._run_dir / TRANSITIONS_FILE, "xb")  # noqa: SIM115
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def run_dir(self) -> Path:
+        """The run directory."""
+        return self._run_dir
+
+    @property
+    def channels(self) -> tuple[Channel, ...]:
+        """The sampled signals, in order."""
+        return self._channels
+
+    @property
+    def samples(self) -> int:
+        """Sample rows appended so far."""
+        return self._samples
+
+    @property
+    def frames(self) -> int:
+        """Camera frames appended so far."""
+        return self._frames
+
+    @property
+    def flush_count(self) -> int:
+        """Flushes of ``signals.h5`` so far, counting the one when it was created."""
+        return self._flush_count
+
+    @property
+    def closed(self) -> bool:
+        """Whether the recorder has been closed (by :meth:`close` or :meth:`finish`)."""
+        return self._h5 is None
+
+    @property
+    def signals_path(self) -> Path:
+        """Path of ``signals.h5``."""
+        return self._run_dir / SIGNALS_FILE
+
+    # ------------------------------------------------------------------ writing
+
+    def write_resolved(self, experiment: Mapping[str, Any], profile: Mapping[str, Any]) -> None:
+        """Write ``experiment.yaml`` and ``profile.yaml`` (atomically, each).
+
+        Args:
+            experiment: the resolved experiment, every value in SI units.
+            profile: the resolved hardware profile, every value in SI units.
+
+        Raises:
+            RunError: a value cannot be written as YAML.
+        """
+        for name, what, data in (
+            (EXPERIMENT_FILE, "experiment", experiment),
+            (PROFILE_FILE, "profile", profile),
+        ):
+            plain = to_jsonable(data, where=what)
+            body = yaml.safe_dump(plain, sort_keys=False, allow_unicode=True)
+            text = _RESOLVED_HEADER.format(what=what) + body
+            _write_atomic(self._run_dir / name, text.encode("utf-8"), fsync_dir=self._fsync)
+
+    def append(self, block: Mapping[str, npt.ArrayLike], run_time_s: float) -> None:
+        """Append one block of rows to every channel, flushing if it is time to.
+
+        Args:
+            block: channel name → values, one entry per channel and nothing else; every
+                entry has the same number of rows n: shape (n,) (or (n, 1)) for a width-1
+                channel, (n, width) otherwise. Values are cast to the channel's dtype
+                (same kind only: no float into an int channel).
+            run_time_s: run time at the end of the block, in s; must not go backwards.
+
+        Raises:
+            RunError: the recorder is closed, a channel is missing or unknown, shapes,
+                lengths or dtypes do not fit, or the run time went backwards.
+        """
+        h5 = self._require_open("append samples")
+        run_time_s = self._check_run_time(run_time_s)
+        names = {c.name for c in self._channels}
+        missing = [c.name for c in self._channels if c.name not in block]
+        unknown = sorted(str(k) for k in block if k not in names)
+        if missing or unknown:
+            parts = []
+            if missing:
+                parts.append(f"missing channel(s) {', '.join(missing)}")
+            if unknown:
+                parts.append(f"unknown channel(s) {', '.join(unknown)}")
+            raise RunError(
+                f"append: {'; '.join(parts)} (expected {', '.join(c.name for c in self._channels)})"
+            )
+        arrays = {c.name: _as_rows(c, block[c.name]) for c in self._channels}
+        lengths = {name: a.shape[0] for name, a in arrays.items()}
+        if len(set(lengths.values())) > 1:
+            listed = ", ".join(f"{k}={v}" for k, v in lengths.items())
+            raise RunError(f"append: channels have different numbers of rows ({listed})")
+        n = next(iter(lengths.values()))
+        if n:
+            self._pending_samples.append(arrays)
+            self._pending_sample_rows += n
+            self._samples += n
+            if self._pending_sample_rows >= SAMPLE_CHUNK_ROWS:
+                self._write_pending(h5)
+        self._last_run_time_s = run_time_s
+        self._maybe_flush(run_time_s)
+
+    def append_frames(
+        self,
+        t: npt.ArrayLike,
+        vertices: npt.ArrayLike | None,
+        pose: npt.ArrayLike,
+        run_time_s: float | None = None,
+    ) -> None:
+        """Append camera frames.
+
+        Args:
+            t: frame times, in s: shape (m,), or a scalar for one frame.
+            vertices: workpiece outline per frame, in m: (m, k, 2), or (k, 2) for one
+                frame, with k = ``frame_vertices``; ``None`` when ``frame_vertices`` is
+                ``None``.
+            pose: measured pose per frame (x m, y m, theta rad): (m, 3), or (3,).
+            run_time_s: run time now, in s; if given, a flush happens when due (and the
+                run time must not go backwards).
+
+        Raises:
+            RunError: closed, shapes that do not fit, or non-float values.
+        """
+        h5 = self._require_open("append frames")
+        tt = _float_array("frames t", t)
+        single = tt.ndim == 0
+        tt = tt.reshape(1) if single else tt
+        if tt.ndim != 1:
+            raise RunError(f"append_frames: t must have shape (m,), got {tt.shape}")
+        m = tt.shape[0]
+        pp = _float_array("frames pose", pose)
+        if pp.shape == (3,) and m == 1:
+            pp = pp.reshape(1, 3)
+        if pp.shape != (m, 3):
+            raise RunError(f"append_frames: pose must have shape ({m}, 3), got {pp.shape}")
+        k = self._frame_vertices
+        vv: np.ndarray | None = None
+        if k is None:
+            if vertices is not None:
+                raise RunError("append_frames: this run records no outlines (frame_vertices=None)")
+        else:
+            if vertices is None:
+                raise RunError(f"append_frames: vertices required, shape ({m}, {k}, 2)")
+            vv = _float_array("frames vertices", vertices)
+            if vv.shape == (k, 2) and m == 1:
+                vv = vv.reshape(1, k, 2)
+            if vv.shape != (m, k, 2):
+                raise RunError(
+                    f"append_frames: vertices must have shape ({m}, {k}, 2), got {vv.shape}"
+                )
+        if run_time_s is not None:
+            run_time_s = self._check_run_time(run_time_s)
+        if m:
+            self._pending_frames.append((tt.copy(), pp.copy(), None if vv is None else vv.copy()))
+            self._pending_frame_rows += m
+            self._frames += m
+            if self._pending_frame_rows >= _FRAME_CHUNK_ROWS:
+                self._write_pending(h5)
+        if run_time_s is not None:
+            self._last_run_time_s = run_time_s
+            self._maybe_flush(run_time_s)
+
+    def event(self, record: Mapping[str, Any]) -> None:
+        """Append one record to ``events.jsonl`` and flush it.
+
+        Args:
+            record: a mapping with string keys; numpy scalars and arrays, tuples, paths
+                and enums are converted; non-finite floats are written as ``null``.
+
+        Raises:
+            RunError: closed, or a value that cannot be written as JSON.
+        """
+        self._write_line(self._events, "event", record)
+
+    def transition(self, record: Mapping[str, Any]) -> None:
+        """Append one record to ``transitions.jsonl`` and flush it; as :meth:`event`."""
+        self._write_line(self._transitions, "transition", record)
+
+    def flush(self, run_time_s: float | None = None) -> None:
+        """Flush ``signals.h5`` now; the flush cadence restarts from ``run_time_s``.
+
+        Args:
+            run_time_s: run time now, in s; defaults to the latest one appended.
+        """
+        h5 = self._require_open("flush")
+        if run_time_s is None:
+            run_time_s = max(self._last_run_time_s, self._last_flush_run_time_s)
+        self._write_pending(h5)
+        h5.flush()
+        self._flush_count += 1
+        self._last_flush_run_time_s = float(run_time_s)
+        if self._on_flush is not None:
+            self._on_flush(float(run_time_s))
+
+    def finish(self, summary: Summary | Mapping[str, Any]) -> Path:
+        """End the run: close every file, then write ``summary.json`` atomically.
+
+        ``samples``, ``frames`` and ``micropush_version`` are filled in from the
+        recorder when the mapping leaves them out.
+
+        Args:
+            summary: the summary (see :class:`micropush.report.summary.Summary`).
+
+        Returns:
+            Path of ``summary.json``.
+
+        Raises:
+            RunError: already finished or closed, or the summary does not validate (the
+                files are closed anyway, and no summary is written).
+        """
+        if self._finished:
+            raise RunError(f"{self._run_dir}: finish() called twice")
+        self._require_open("finish")
+        try:
+            if isinstance(summary, Summary):
+                model = summary
+            else:
+                data = dict(to_jsonable(summary, where="summary"))
+                data.setdefault("samples", self._samples)
+                data.setdefault("frames", self._frames)
+                data.setdefault("micropush_version", __version__)
+                try:
+                    model = Summary.model_validate(data)
+                except ValidationError as exc:
+                    raise RunError(f"{self._run_dir}: invalid run summary:\n{exc}") from exc
+        finally:
+            self.close()
+        path = self._run_dir / SUMMARY_FILE
+        text = model.model_dump_json(indent=2) + "\n"
+        _write_atomic(path, text.encode("utf-8"), fsync_dir=self._fsync)
+        self._finished = True
+        return path
+
+    def close(self) -> None:
+        """Flush and close every file; safe to call more than once."""
+        h5, self._h5 = self._h5, None
+        events, self._events = self._events, None
+        transitions, self._transitions = self._transitions, None
+        try:
+            if h5 is not None:
+                try:
+                    if h5.id.valid and h5.mode != "r":
+                        self._write_pending(h5)
+                        h5.flush()
+                        self._flush_count += 1
+                finally:
+                    h5.close()
+        finally:
+            for fh in (events, transitions):
+                if fh is not None:
+                    fh.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else "open"
+        return f"Recorder({str(self._run_dir)!r}, {self._samples} samples, {state})"
+
+    # ------------------------------------------------------------------ internals
+
+    def _create_signal_file(self, sample_rate_Hz: float, deterministic: bool) -> h5py.File:
+        h5 = h5py.File(self._run_dir / SIGNALS_FILE, "w-", libver="latest")
+        try:
+            # Attributes and datasets must all exist before SWMR mode is switched on.
+            h5.attrs["sample_rate_Hz"] = np.float64(sample_rate_Hz)
+            h5.attrs["micropush_version"] = __version__
+            if not deterministic:
+                now = _dt.datetime.now(_dt.UTC)
+                h5.attrs["created"] = now.isoformat(timespec="seconds")
+            samples = _create_group(h5, "samples")
+            for c in self._channels:
+                ds = samples.create_dataset(
+                    c.name,
+                    shape=(0, *c.row_shape),
+                    maxshape=(None, *c.row_shape),
+                    chunks=(SAMPLE_CHUNK_ROWS, *c.row_shape),
+                    dtype=c.np_dtype,
+                    track_times=False,
+                )
+                ds.attrs["unit"] = c.unit
+            frames = _create_group(h5, "frames")
+            frame_sets: list[tuple[str, tuple[int, ...], str]] = [
+                ("t", (), "s"),
+                ("pose", (3,), "m,m,rad"),
+            ]
+            if self._frame_vertices is not None:
+                frame_sets.append(("vertices", (self._frame_vertices, 2), "m"))
+            for name, row, unit in frame_sets:
+                rows = max(1, min(_FRAME_CHUNK_ROWS, 2**16 // max(1, math.prod(row))))
+                ds = frames.create_dataset(
+                    name,
+                    shape=(0, *row),
+                    maxshape=(None, *row),
+                    chunks=(rows, *row),
+                    dtype=np.float64,
+                    track_times=False,
+                )
+                ds.attrs["unit"] = unit
+            h5.swmr_mode = True
+            h5.flush()
+            self._flush_count += 1
+        except BaseException:
+            h5.close()
+            raise
+        return h5
+
+    def _write_pending(self, h5: h5py.File) -> None:
+        """Move the rows waiting in memory into the HDF5 datasets (no flush)."""
+        if self._pending_samples:
+            blocks, self._pending_samples = self._pending_samples, []
+            n, self._pending_sample_rows = self._pending_sample_rows, 0
+            start = self._written_samples
+            samples = h5["samples"]
+            for c in self._channels:
+                data = np.concatenate([b[c.name] for b in blocks], axis=0)
+                ds = samples[c.name]
+                ds.resize(start + n, axis=0)
+                ds[start:] = data
+            self._written_samples = start + n
+        if self._pending_frames:
+            pending, self._pending_frames = self._pending_frames, []
+            m, self._pending_frame_rows = self._pending_frame_rows, 0
+            start = self._written_frames
+            frames = h5["frames"]
+            for i, name in enumerate(("t", "pose", "vertices")):
+                parts = [f[i] for f in pending]
+                if parts[0] is None:
+                    continue
+                ds = frames[name]
+                ds.resize(start + m, axis=0)
+                ds[start:] = np.concatenate(parts, axis=0)
+            self._written_frames = start + m
+
+    def _require_open(self, action: str) -> h5py.File:
+        if self._h5 is None:
+            raise RunError(f"{self._run_dir}: cannot {action}, the recorder is closed")
+        return self._h5
+
+    def _check_run_time(self, run_time_s: float) -> float:
+        value = float(run_time_s)
+        if not math.isfinite(value):
+            raise RunError(f"run_time_s must be finite, got {run_time_s!r}")
+        if value < self._last_run_time_s:
+            raise RunError(
+                f"run_time_s went backwards: {value!r} s after {self._last_run_time_s!r} s"
+            )
+        return value
+
+    def _maybe_flush(self, run_time_s: float) -> None:
+        if run_time_s - self._last_flush_run_time_s >= self._flush_interval_s - _FLUSH_SLACK_S:
+            self.flush(run_time_s)
+
+    def _write_line(self, fh: IO[bytes] | None, what: str, record: Mapping[str, Any]) -> None:
+        if fh is None:
+            raise RunError(f"{self._run_dir}: cannot write {what}, the recorder is closed")
+        if not isinstance(record, Mapping):
+            raise RunError(f"{what}: record must be a mapping, got {type(record).__name__}")
+        plain = to_jsonable(record, where=what)
+        line = json.dumps(plain, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+        fh.write(line.encode("utf-8") + b"\n")
+        fh.flush()
+        if self._fsync:
+            os.fsync(fh.fileno())
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def to_jsonable(value: Any, where: str = "value") -> Any:
+    """Convert ``value`` to plain JSON types (dict, list, str, int, float, bool, None).
+
+    numpy scalars become Python scalars, arrays and tuples become lists, paths become
+    strings, enums their value; non-finite floats become ``None`` (JSON has no NaN).
+
+    Raises:
+        RunError: a mapping key is not a string, or a value has no JSON form; the
+            message names where in ``value`` it is.
+    """
+    if value is None or isinstance(value, bool | str):
+        return value
+    if isinstance(value, np.generic):
+        return to_jsonable(value.item(), where)
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist(), where)
+    if isinstance(value, Mapping):
+        out: dict[str, Any] = {}
+        for key, item in value.items():
+            if isinstance(key, np.str_):
+                key = str(key)
+            if not isinstance(key, str):
+                raise RunError(f"{where}: key {key!r} is not a string")
+            out[key] = to_jsonable(item, f"{where}.{key}")
+        return out
+    if isinstance(value, list | tuple):
+        return [to_jsonable(item, f"{where}[{i}]") for i, item in enumerate(value)]
+    if isinstance(value, enum.Enum):
+        return to_jsonable(value.value, where)
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    raise RunError(f"{where}: {type(value).__name__} value {value!r} is not JSON-serialisable")
+
+
+def _check_channels(channels: tuple[Channel, ...]) -> None:
+    if not channels:
+        raise RunError("a recorder needs at least one channel")
+    seen: set[str] = set()
+    for c in channels:
+        if not isinstance(c, Channel):
+            raise RunError(f"channels must be Channel objects, got {type(c).__name__}")
+        if c.name in seen:
+            raise RunError(f"channel {c.name!r} given twice")
+        seen.add(c.name)
+
+
+def _as_rows(channel: Channel, values: npt.ArrayLike) -> np.ndarray:
+    """``values`` as rows of ``channel``: shape (n, *row_shape), the channel's dtype."""
+    arr = np.asarray(values)
+    if channel.width == 1 and arr.ndim == 2 and arr.shape[1] == 1:
+        arr = arr.reshape(arr.shape[0])
+    expected = "(n,)" if channel.width == 1 else f"(n, {channel.width})"
+    if arr.ndim != 1 + len(channel.row_shape) or arr.shape[1:] != channel.row_shape:
+        raise RunError(
+            f"append: channel {channel.name!r} must have shape {expected}, got {arr.shape}"
+        )
+    target = channel.np_dtype
+    if arr.size == 0:
+        return arr.astype(target)  # nothing to lose; an empty list comes in as float64
+    if not np.can_cast(arr.dtype, target, casting="same_kind"):
+        raise RunError(f"append: channel {channel.name!r} holds {target}, cannot store {arr.dtype}")
+    if target.kind in "iu" and arr.dtype.kind in "iu" and arr.size:
+        info = np.iinfo(target)
+        lo, hi = int(arr.min()), int(arr.max())
+        if lo < info.min or hi > info.max:
+            raise RunError(
+                f"append: channel {channel.name!r} ({target}) cannot hold values in [{lo}, {hi}]"
+            )
+    return np.array(arr, dtype=target, copy=True)  # the caller may reuse its buffer
+
+
+def _float_array(what: str, values: npt.ArrayLike) -> np.ndarray:
+    arr = np.asarray(values)
+    if arr.size and arr.dtype.kind not in "iuf":
+        raise RunError(f"append_frames: {what} must be numeric, got {arr.dtype}")
+    return arr.astype(np.float64, copy=False)
+
+
+def _create_group(parent: h5py.Group, name: str) -> h5py.Group:
+    """Create a group without object timestamps, so the file bytes are reproducible."""
+    gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
+    gcpl.set_obj_track_times(False)
+    gid = h5py.h5g.create(parent.id, name.encode("utf-8"), gcpl=gcpl)
+    return h5py.Group(gid)
+
+
+def _write_atomic(path: Path, data: bytes, *, fsync_dir: bool) -> None:
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    if fsync_dir and hasattr(os, "O_DIRECTORY"):
+        fd = os.open(path.parent, os.O_DIRECTORY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)

@@ -1,0 +1,124 @@
+"""Action primitives a machine state can ask for, told apart by ``kind``.
+
+Actions only describe what to do; the runtime (or the lowest device layer that
+can) executes them as guarded moves that end at the first event named in
+``until``. Directions: +y is the nominal pushing direction; ``alpha`` is measured
+from +y towards +x, so a move goes along ``(sin alpha, cos alpha)``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, PlainValidator, WithJsonSchema
+from pydantic_core import PydanticCustomError
+
+from micropush.spec.base import SpecModel
+from micropush.units import Angle, Length, Time, Velocity
+
+__all__ = [
+    "EVENTS",
+    "TERMINALS",
+    "ActionSpec",
+    "ApproachAction",
+    "EventName",
+    "MoveAction",
+    "MoveToAction",
+    "TareAction",
+    "WaitAction",
+]
+
+#: Event names a state may react to (``succeeded``/``failed`` end a ``use:`` state).
+EVENTS: tuple[str, ...] = (
+    "done",
+    "contact",
+    "loss_of_object",
+    "obstacle",
+    "break_away",
+    "force_limit",
+    "timeout",
+    "fault",
+    "distance",
+    "succeeded",
+    "failed",
+)
+#: Final outcomes of a machine; valid targets of ``on`` besides its own states.
+TERMINALS: tuple[str, ...] = ("succeeded", "failed", "aborted")
+
+
+def _event_name(value: object) -> str:
+    if not isinstance(value, str) or value not in EVENTS:
+        raise PydanticCustomError(
+            "event",
+            "unknown event {value!r}; expected one of: {known}",
+            {"value": value, "known": ", ".join(EVENTS)},
+        )
+    return value
+
+
+#: One of :data:`EVENTS`.
+EventName = Annotated[
+    str,
+    PlainValidator(_event_name),
+    WithJsonSchema({"type": "string", "enum": list(EVENTS)}),
+]
+
+PositiveVelocity = Annotated[Velocity, Field(gt=0)]
+Duration = Annotated[Time, Field(ge=0)]
+
+
+class TareAction(SpecModel):
+    """Average the force signal for ``duration`` (s) and take it as zero."""
+
+    kind: Literal["tare"] = "tare"
+    duration: Duration = "20 ms"
+
+
+class WaitAction(SpecModel):
+    """Hold still for ``duration`` (s)."""
+
+    kind: Literal["wait"] = "wait"
+    duration: Duration
+
+
+class MoveToAction(SpecModel):
+    """Move the pusher to the world position (``x``, ``y``) (m) at ``speed`` (m/s)."""
+
+    kind: Literal["move_to"] = "move_to"
+    x: Length
+    y: Length
+    speed: PositiveVelocity = "1 mm/s"
+
+
+class ApproachAction(SpecModel):
+    """Go to ``standoff`` (m) off an edge of the nominal part, then advance until contact.
+
+    ``edge`` is seen from the pusher looking along +y; ``offset`` (m) is along the
+    edge from its middle. The advance stops after ``max_distance`` (m) with the
+    ``distance`` event if none of ``until`` came first.
+    """
+
+    kind: Literal["approach"] = "approach"
+    edge: Literal["near", "far", "left", "right"] = "near"
+    offset: Length = "0 um"
+    standoff: Annotated[Length, Field(ge=0)] = "50 um"
+    speed: PositiveVelocity = "0.2 mm/s"
+    max_distance: Annotated[Length, Field(gt=0)] = "200 um"
+    until: list[EventName] = Field(default_factory=lambda: ["contact"])
+
+
+class MoveAction(SpecModel):
+    """Move ``distance`` (m) along direction ``alpha`` (rad from +y towards +x)."""
+
+    kind: Literal["move"] = "move"
+    distance: Annotated[Length, Field(gt=0)]
+    speed: PositiveVelocity = "0.2 mm/s"
+    alpha: Angle = "0 deg"
+    until: list[EventName] = Field(default_factory=list)
+
+
+#: Any action, told apart by its ``kind``.
+ActionSpec = Annotated[
+    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction,
+    Field(discriminator="kind"),
+]

@@ -1,0 +1,24 @@
+"""The one base class of every spec model.
+
+Specs are plain data describing the YAML contract. Unknown keys are errors (a typo
+must never be silently ignored), and defaults are validated like input, so a
+default written as ``"500 um"`` is stored as ``0.0005`` (metres) like any value.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict
+
+__all__ = ["SpecModel"]
+
+
+class SpecModel(BaseModel):
+    """Base of all spec models: no unknown keys, validated defaults, aliases on output."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        validate_default=True,
+        validate_by_name=True,
+        validate_by_alias=True,
+        serialize_by_alias=True,
+    )

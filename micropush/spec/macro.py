@@ -1,0 +1,168 @@
+"""Macros: reusable, parameterised state machines (``macros/*.yaml``).
+
+Inside a macro's states, a value written as the string ``"$name"`` refers to the
+parameter ``name``. A macro file is validated with every parameter at its default;
+:meth:`MacroSpec.bind` substitutes given values and validates the result.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from collections.abc import Mapping
+from typing import Annotated, Any, Self
+
+from pydantic import (
+    Field,
+    ModelWrapValidatorHandler,
+    PrivateAttr,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
+from micropush.errors import ConfigError, Issue
+from micropush.spec.base import SpecModel
+from micropush.spec.machine import MachineSpec, StateSpec, check_machine
+from micropush.spec.messages import Path, issues_without_marks
+from micropush.spec.quantities import Scalar
+
+__all__ = ["MacroSpec", "ParameterSpec", "parameter_refs", "substitute"]
+
+_REF = re.compile(r"^\$([A-Za-z_][A-Za-z0-9_]*)$")
+
+
+class ParameterSpec(SpecModel):
+    """A macro parameter: its default value and what it means."""
+
+    default: Scalar
+    description: str = ""
+
+
+def parameter_refs(data: object, path: Path = ()) -> list[tuple[Path, str]]:
+    """Every ``"$name"`` string in ``data``, as (data path, parameter name)."""
+    if isinstance(data, str):
+        match = _REF.match(data)
+        return [(path, match.group(1))] if match else []
+    if isinstance(data, dict):
+        return [r for k, v in data.items() for r in parameter_refs(v, (*path, k))]
+    if isinstance(data, list):
+        return [r for i, v in enumerate(data) for r in parameter_refs(v, (*path, i))]
+    return []
+
+
+def substitute(data: Any, values: Mapping[str, object]) -> Any:
+    """A deep copy of ``data`` with each ``"$name"`` with a known name replaced."""
+    if isinstance(data, str):
+        match = _REF.match(data)
+        if match and match.group(1) in values:
+            return copy.deepcopy(values[match.group(1)])
+        return data
+    if isinstance(data, dict):
+        return {k: substitute(v, values) for k, v in data.items()}
+    if isinstance(data, list):
+        return [substitute(v, values) for v in data]
+    return data
+
+
+class MacroSpec(SpecModel):
+    """A named, parameterised state machine."""
+
+    name: str
+    description: str = ""
+    parameters: dict[str, ParameterSpec] = Field(default_factory=dict)
+    initial: str
+    states: Annotated[dict[str, StateSpec], Field(min_length=1)]
+
+    _template: dict[str, Any] = PrivateAttr(default_factory=dict)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _with_defaults(cls, data: Any, handler: ModelWrapValidatorHandler[Self]) -> Self:
+        """Validate the states with every ``$parameter`` at its default value."""
+        if not isinstance(data, dict):
+            return handler(data)
+        template = copy.deepcopy({"initial": data.get("initial"), "states": data.get("states")})
+        params = data.get("parameters")
+        params = params if isinstance(params, dict) else {}
+        defaults = {
+            k: p["default"] for k, p in params.items() if isinstance(p, dict) and "default" in p
+        }
+        unknown: list[InitErrorDetails] = [
+            {
+                "type": PydanticCustomError(
+                    "parameter",
+                    "unknown parameter {name!r}; declared: {known}",
+                    {"name": name, "known": ", ".join(params) or "none"},
+                ),
+                "loc": ("states", *path),
+                "input": f"${name}",
+            }
+            for path, name in parameter_refs(template["states"])
+            if name not in params
+        ]
+        try:
+            spec = handler(substitute(data, defaults))
+        except ValidationError as e:
+            if not unknown:
+                raise
+            errors = [*unknown, *e.errors()]  # type: ignore[list-item]
+            raise ValidationError.from_exception_data(cls.__name__, errors) from None
+        if unknown:
+            raise ValidationError.from_exception_data(cls.__name__, unknown)
+        spec._template = template
+        return spec
+
+    @model_validator(mode="after")
+    def _targets_exist(self) -> Self:
+        check_machine(type(self).__name__, self.initial, self.states)
+        return self
+
+    def bind_data(
+        self, values: Mapping[str, object] | None = None
+    ) -> tuple[dict[str, Any], dict[Path, str]]:
+        """The machine's raw data with ``values`` (defaults for the rest) substituted.
+
+        Returns the data and, for each substituted spot, which parameter filled it.
+        Raises :class:`ConfigError` for a value of an undeclared parameter.
+        """
+        values = dict(values or {})
+        unknown = [k for k in values if k not in self.parameters]
+        if unknown:
+            known = ", ".join(self.parameters) or "none"
+            raise ConfigError(
+                [
+                    Issue(
+                        f"<macro {self.name}>",
+                        1,
+                        1,
+                        f"with.{k}",
+                        f"unknown parameter of macro {self.name!r}; it takes: {known}",
+                    )
+                    for k in unknown
+                ]
+            )
+        merged = {k: p.default for k, p in self.parameters.items()} | values
+        template = self._template or {
+            "initial": self.initial,
+            "states": self.model_dump(mode="json", include={"states"})["states"],
+        }
+        origins = {path: name for path, name in parameter_refs(template)}
+        return substitute(template, merged), origins
+
+    def bind(self, values: Mapping[str, object] | None = None) -> MachineSpec:
+        """Substitute parameter ``values`` (defaults for the rest) and validate.
+
+        Raises :class:`ConfigError` for an unknown parameter or an invalid value.
+        """
+        data, _ = self.bind_data(values)
+        try:
+            return MachineSpec.model_validate(data)
+        except ValidationError as e:
+            raise ConfigError(
+                issues_without_marks(e, data, f"<macro {self.name}>", MachineSpec)
+            ) from None
+
+    def machine(self) -> MachineSpec:
+        """The machine with every parameter at its default."""
+        return MachineSpec(initial=self.initial, states=self.states)

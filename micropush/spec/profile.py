@@ -1,0 +1,142 @@
+"""Hardware profiles (``hardware_profiles/*.yaml``): devices, rates and limits.
+
+A profile says which driver family runs an experiment (``kind``) and every number
+that describes its devices: pusher cantilever, force sensor chain, stages, camera,
+contact model, the default safety limits and event detectors. For the simulated
+profile these are the simulation's parameters. SI units after validation.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from micropush.spec.base import SpecModel
+from micropush.spec.detectors import DetectorSpec, ThresholdDetectorSpec
+from micropush.spec.limits import LimitsSpec
+from micropush.spec.quantities import NonNegativeLength, PositiveLength, Range
+from micropush.units import (
+    Force,
+    ForceNoiseDensity,
+    Frequency,
+    Sensitivity,
+    Stiffness,
+    Time,
+    Velocity,
+    Voltage,
+)
+
+__all__ = [
+    "CameraSpec",
+    "ContactsSpec",
+    "ProfileSpec",
+    "PusherSpec",
+    "SensorSpec",
+    "StageAxisSpec",
+    "StagesSpec",
+]
+
+PositiveFrequency = Annotated[Frequency, Field(gt=0)]
+PositiveStiffness = Annotated[Stiffness, Field(gt=0)]
+
+
+class PusherSpec(SpecModel):
+    """The force-sensing cantilever and its point contact with the part.
+
+    ``stiffness`` (N/m) is along the sensitive direction; ``tip_friction`` is the
+    tip/part friction coefficient µ_c; ``slip_damping`` the damping ratio of the
+    tip's release after a slip.
+    """
+
+    stiffness: PositiveStiffness = "8 N/m"
+    lateral_stiffness: PositiveStiffness = "80 N/m"
+    tip_friction: Annotated[float, Field(ge=0)] = 0.5
+    slip_damping: Annotated[float, Field(ge=0, le=1)] = 0.15
+
+
+class SensorSpec(SpecModel):
+    """The force measurement chain: gauge, amplifier, anti-alias filter, ADC.
+
+    ``adc_range`` is the ± input range (V); ``offset`` (N) is the initial
+    zero error and ``offset_drift`` its random walk (N/√s).
+    """
+
+    sensitivity: Annotated[Sensitivity, Field(gt=0)] = "0.27 V/uN"
+    noise_rms: Annotated[Force, Field(ge=0)] = "0.05 uN"
+    bandwidth: PositiveFrequency = "2 kHz"
+    adc_bits: Annotated[int, Field(ge=8, le=24)] = 16
+    adc_range: Annotated[Voltage, Field(gt=0)] = "10 V"
+    offset: Force = "0.3 uN"
+    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = "0.01 uN/s**0.5"
+
+
+class StageAxisSpec(SpecModel):
+    """One positioning axis: step ``resolution`` and ``backlash`` (m), speed (m/s)."""
+
+    resolution: NonNegativeLength
+    backlash: NonNegativeLength
+    max_speed: Annotated[Velocity, Field(gt=0)]
+    travel: Range
+
+
+def _axis(resolution: str, backlash: str) -> StageAxisSpec:
+    return StageAxisSpec.model_validate(
+        {
+            "resolution": resolution,
+            "backlash": backlash,
+            "max_speed": "2 mm/s",
+            "travel": ["-5 mm", "5 mm"],
+        }
+    )
+
+
+class StagesSpec(SpecModel):
+    """The x and y axes: a stepper stage in x, a fine piezo stage in y by default."""
+
+    x: StageAxisSpec = Field(default_factory=lambda: _axis("0.6 um", "7 um"))
+    y: StageAxisSpec = Field(default_factory=lambda: _axis("0.01 um", "0 um"))
+
+
+class CameraSpec(SpecModel):
+    """The top-view camera: frame rate (Hz), pixel size on the substrate (m), noise (px)."""
+
+    frame_rate: PositiveFrequency = "30 Hz"
+    pixel_size: PositiveLength = "2 um"
+    pixel_noise: Annotated[float, Field(ge=0)] = 0.3
+
+
+class ContactsSpec(SpecModel):
+    """Contacts between parts and obstacles: stiffness (N/m) and friction coefficient."""
+
+    object_stiffness: PositiveStiffness = "50 N/m"
+    object_friction: Annotated[float, Field(ge=0)] = 0.3
+
+
+def _default_detectors() -> dict[str, ThresholdDetectorSpec]:
+    return {"contact": ThresholdDetectorSpec()}
+
+
+class ProfileSpec(SpecModel):
+    """A hardware profile: driver ``kind``, rates, devices, default limits and detectors.
+
+    ``sample_rate`` is the force/stage/detector rate, ``vision_rate`` the rate at
+    which force is resampled to match camera frames, ``block`` the runtime's block
+    length (s). ``pacing`` chooses virtual time (as fast as possible) or the wall
+    clock for the simulated profile.
+    """
+
+    name: str
+    kind: Literal["simulated", "pi", "rt"]
+    description: str = ""
+    sample_rate: PositiveFrequency = "10 kHz"
+    vision_rate: PositiveFrequency = "30 Hz"
+    block: Annotated[Time, Field(gt=0)] = "10 ms"
+    pacing: Literal["virtual", "wall"] = "virtual"
+    pusher: PusherSpec = Field(default_factory=PusherSpec)
+    sensor: SensorSpec = Field(default_factory=SensorSpec)
+    stages: StagesSpec = Field(default_factory=StagesSpec)
+    camera: CameraSpec = Field(default_factory=CameraSpec)
+    contacts: ContactsSpec = Field(default_factory=ContactsSpec)
+    limits: LimitsSpec = Field(default_factory=LimitsSpec)
+    detectors: dict[str, DetectorSpec] = Field(default_factory=_default_detectors)
