@@ -35,11 +35,14 @@ from micropush.spec.messages import Path, data_path, dotted, known_fields, messa
 from micropush.spec.profile import ProfileSpec
 
 __all__ = [
+    "Document",
     "Kind",
+    "detect_kind",
     "load_any",
     "load_experiment",
     "load_macro",
     "load_profile",
+    "read_document",
     "resolve_macro",
     "resolve_macros",
     "resolve_profile",
@@ -240,6 +243,10 @@ def _issues(doc: Document, error: ValidationError, model: type[BaseModel]) -> li
     for err in error.errors():
         path, is_key = data_path(err["loc"], doc.data)
         text = message(err, known_fields(model, err["loc"]))
+        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            tag = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
+            if tag and _get(doc.data, (*path, tag)) is not None:
+                path = (*path, tag)
         if err["type"] == "extra_forbidden" or is_key:
             out.append(doc.issue(path, text, key=True))
         elif err["type"] == "missing":
@@ -247,6 +254,18 @@ def _issues(doc: Document, error: ValidationError, model: type[BaseModel]) -> li
         else:
             out.append(doc.issue(path, text))
     return out
+
+
+def _get(data: object, path: Path) -> object:
+    """The value at ``path`` in ``data``, or None if there is none."""
+    for elem in path:
+        if isinstance(data, dict):
+            data = data.get(elem)
+        elif isinstance(data, list) and isinstance(elem, int) and 0 <= elem < len(data):
+            data = data[elem]
+        else:
+            return None
+    return data
 
 
 def _sorted(issues: list[Issue]) -> list[Issue]:

@@ -184,6 +184,10 @@ def _validator(dimension: Dimension) -> PlainValidator:
         numeric = isinstance(value, int | float) and not isinstance(value, bool)
         if context.get("si") and numeric:
             return float(value)
+        if isinstance(value, str) and value.startswith("$"):
+            raise PydanticCustomError(
+                "parameter", "unknown parameter {name}", {"name": repr(value[1:])}
+            )
         try:
             return parse_quantity(value, dimension)
         except UnitError as e:

@@ -80,7 +80,7 @@ def min_power(
     ``w_hat`` is a unit scaled wrench; ``q`` holds a warm start and receives the
     minimiser (scaled twist). Returns D at the minimiser. The smooth optimum is found by
     damped Newton in the plane w_hat . q = 1; rotations about each support (pivoting, a
-    kink of D) are tried explicitly and win when lower.
+    kink of D) are tried explicitly when Newton has not converged, and win when lower.
     """
     # orthonormal basis of the constraint plane
     ax = 0
@@ -115,10 +115,12 @@ def min_power(
     asum = 0.0
     for i in range(a.shape[0]):
         asum += a[i]
+    converged = False
     for _ in range(max_iter):
         g1 = g[0] * n1[0] + g[1] * n1[1] + g[2] * n1[2]
         g2 = g[0] * n2[0] + g[1] * n2[1] + g[2] * n2[2]
-        if math.sqrt(g1 * g1 + g2 * g2) < 1e-12 * asum:
+        if math.sqrt(g1 * g1 + g2 * g2) < 1e-9 * asum:
+            converged = True
             break
         Hn1 = H @ n1
         Hn2 = H @ n2
@@ -167,6 +169,9 @@ def min_power(
     best = d
     for k in range(3):
         q[k] = qc[k]
+    if converged:
+        # D is convex: a stationary point of the smooth part is the minimum
+        return best
     for j in range(a.shape[0]):
         den = w_hat[0] * rho_y[j] - w_hat[1] * rho_x[j] + w_hat[2]
         if abs(den) < 1e-12:

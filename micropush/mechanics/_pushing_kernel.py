@@ -13,12 +13,13 @@ Array layouts (nb bodies, ns supports, nv vertices, nw walls):
     body_f[nb, 10]: x, y, theta, vx, vy, omega, age, spare x3
     body_i[nb, 2]:  slipping flag, spare
     body_p[nb, 6]:  mass, inertia, L (char. length), damping c, static_ratio0, ageing
-    sup_i[ns]: body of each support; sup_f[ns, 4]: px, py (object frame), load (N), mu_k
+    sup_i[ns]: body of each support (grouped: body b owns sstart[b] .. +scount[b]); sup_f[ns, 4]: px, py (object frame), load (N), mu_k
     verts[nv, 2] (object frame, CCW), vstart[nb], vcount[nb]
     walls[nw, 5]: px, py, nx, ny (unit, free side), mu
     tip_f[4]: s (along the contact edge), prev base x, prev base y, spare
     tip_i[2]: body in contact (-1 none), edge
-    field arrays: fk[M, 2] (1/m), fw[M] (rad/s), fphi[M], famp[M]; jm[ns] jump factors;
+    field arrays: fk[M, 2] (1/m), fw[M] (rad/s), fphi[M], famp[M] (broad half, then fine
+    half); jm[ns] jump factors; fbroad[ns] the broad part's last value;
     ak[ns] current kinetic friction magnitudes (N); qwarm[nb, 3] scaled warm starts
     jumps: jt[J] times, js[J] support, jf[J] factor; counters[2]: sample count, jump ptr
     par[12]: dt, kx, ky, mu_c, k_obj, mu_obj, field_every, nsub, ageing_time, v_reg,
@@ -35,31 +36,32 @@ from numba import njit
 from micropush.mechanics._kernels import gauge
 
 
-@njit(cache=True)
-def _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, t, field_norm):
+@njit(cache=True, inline="always")
+def _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t, field_norm,
+                     broad_too):
+    """Friction magnitude of every support from the field at its world position.
+
+    The first half of the modes is the broad, drifting component (refreshed only when
+    ``broad_too``), the second half the fine static roughness."""
+    half = fk.shape[0] // 2
     for i in range(sup_i.shape[0]):
         b = sup_i[i]
         c = math.cos(body_f[b, 2])
         s = math.sin(body_f[b, 2])
         x = body_f[b, 0] + c * sup_f[i, 0] - s * sup_f[i, 1]
         y = body_f[b, 1] + s * sup_f[i, 0] + c * sup_f[i, 1]
-        acc = 0.0
-        for j in range(fk.shape[0]):
+        if broad_too:
+            acc = 0.0
+            for j in range(half):
+                acc += famp[j] * math.cos(fk[j, 0] * x + fk[j, 1] * y + fw[j] * t + fphi[j])
+            fbroad[i] = acc
+        acc = fbroad[i]
+        for j in range(half, fk.shape[0]):
             acc += famp[j] * math.cos(fk[j, 0] * x + fk[j, 1] * y + fw[j] * t + fphi[j])
         ak[i] = sup_f[i, 3] * sup_f[i, 2] * jm[i] * math.exp(acc - field_norm)
 
 
-@njit(cache=True)
-def _world_vertex(body_f, verts, b, k):
-    c = math.cos(body_f[b, 2])
-    s = math.sin(body_f[b, 2])
-    return (
-        body_f[b, 0] + c * verts[k, 0] - s * verts[k, 1],
-        body_f[b, 1] + s * verts[k, 0] + c * verts[k, 1],
-    )
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _to_body(body_f, b, x, y):
     c = math.cos(body_f[b, 2])
     s = math.sin(body_f[b, 2])
@@ -68,7 +70,7 @@ def _to_body(body_f, b, x, y):
     return c * dx + s * dy, -s * dx + c * dy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inside_depth(verts, v0, vn, px, py):
     """Penetration depth of body-frame point p into a CCW convex polygon (<=0: outside)."""
     depth = math.inf
@@ -89,14 +91,14 @@ def _inside_depth(verts, v0, vn, px, py):
     return depth, edge
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_wrench(w, b, body_f, px, py, fx, fy):
     w[b, 0] += fx
     w[b, 1] += fy
     w[b, 2] += (px - body_f[b, 0]) * fy - (py - body_f[b, 1]) * fx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par):
     """Update the tip contact for base (bx, by); return force on the body and the point."""
     kx = par[1]
@@ -191,7 +193,7 @@ def _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par):
     return fx, fy, cx, cy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w, touch):
     """Total contact wrench on every body (into w) and the tip force; touch[b] = obstacle."""
     nb = body_f.shape[0]
@@ -206,9 +208,14 @@ def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w
     fx, fy, cx, cy = _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par)
     if tip_i[0] >= 0:
         _add_wrench(w, tip_i[0], body_f, cx, cy, fx, fy)
+    if walls.shape[0] == 0 and nb == 1:
+        return fx, fy
     for b in range(nb):
+        cb = math.cos(body_f[b, 2])
+        sb = math.sin(body_f[b, 2])
         for k in range(vstart[b], vstart[b] + vcount[b]):
-            px, py = _world_vertex(body_f, verts, b, k)
+            px = body_f[b, 0] + cb * verts[k, 0] - sb * verts[k, 1]
+            py = body_f[b, 1] + sb * verts[k, 0] + cb * verts[k, 1]
             for j in range(walls.shape[0]):
                 nx = walls[j, 2]
                 ny = walls[j, 3]
@@ -248,22 +255,22 @@ def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w
     return fx, fy
 
 
-@njit(cache=True)
-def _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a):
+@njit(cache=True, inline="always")
+def _support_arrays(body_f, sstart, scount, sup_f, ak, b, rx, ry, a):
     """World offsets (from the CM) and kinetic magnitudes of body b's supports."""
     c = math.cos(body_f[b, 2])
     s = math.sin(body_f[b, 2])
-    n = 0
-    for i in range(sup_i.shape[0]):
-        if sup_i[i] == b:
-            rx[n] = c * sup_f[i, 0] - s * sup_f[i, 1]
-            ry[n] = s * sup_f[i, 0] + c * sup_f[i, 1]
-            a[n] = ak[i]
-            n += 1
+    n = scount[b]
+    i0 = sstart[b]
+    for j in range(n):
+        i = i0 + j
+        rx[j] = c * sup_f[i, 0] - s * sup_f[i, 1]
+        ry[j] = s * sup_f[i, 0] + c * sup_f[i, 1]
+        a[j] = ak[i]
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _start_slip(body_f, body_p, b, q_scaled, v_start):
     """Set a tiny initial velocity along the scaled limit-surface normal q_scaled."""
     L = body_p[b, 2]
@@ -277,7 +284,7 @@ def _start_slip(body_f, body_p, b, q_scaled, v_start):
     body_f[b, 5] = v_start * om / nrm
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, v_stick):
     """One explicit step of a slipping body; returns False when it sticks again."""
     vx = body_f[b, 3]
@@ -330,6 +337,8 @@ def step_block(
     body_i,
     body_p,
     sup_i,
+    sstart,
+    scount,
     sup_f,
     verts,
     vstart,
@@ -343,6 +352,7 @@ def step_block(
     famp,
     jm,
     ak,
+    fbroad,
     qwarm,
     jt,
     js,
@@ -370,17 +380,23 @@ def step_block(
     rx = np.empty(ns)
     ry = np.empty(ns)
     a = np.empty(ns)
+    srx = np.empty((nb, ns))
+    sry = np.empty((nb, ns))
+    sa = np.empty((nb, ns))
+    mb = np.zeros(nb, np.int64)
     qtmp = np.zeros(3)
     h = dt / nsub
     for k in range(n):
         t = t0 + (k + 1) * dt
         refresh = counters[0] % field_every == 0
+        broad = counters[0] % (8 * field_every) == 0
         while counters[1] < jt.shape[0] and jt[counters[1]] <= t:
             jm[js[counters[1]]] *= jf[counters[1]]
             counters[1] += 1
             refresh = True
         if refresh:
-            _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, t, field_norm)
+            _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t,
+                             field_norm, broad)
         counters[0] += 1
         b0x = tip_f[1]
         b0y = tip_f[2]
@@ -391,6 +407,11 @@ def step_block(
             if body_i[b, 0] == 1:
                 any_slip = True
         if any_slip:
+            for b in range(nb):
+                if body_i[b, 0] == 1:
+                    mb[b] = _support_arrays(
+                        body_f, sstart, scount, sup_f, ak, b, srx[b], sry[b], sa[b]
+                    )
             for j in range(nsub):
                 u = (j + 1.0) / nsub
                 bx = b0x + u * (b1x - b0x)
@@ -400,9 +421,9 @@ def step_block(
                 for b in range(nb):
                     if body_i[b, 0] != 1:
                         continue
-                    m = _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a)
                     if _slip_substep(
-                        body_f, body_p, b, rx, ry, a, m, w[b, 0], w[b, 1], w[b, 2], h, v_stick
+                        body_f, body_p, b, srx[b], sry[b], sa[b], mb[b], w[b, 0], w[b, 1],
+                        w[b, 2], h, v_stick
                     ):
                         still = True
                     else:
@@ -419,13 +440,24 @@ def step_block(
             body_f[b, 6] += dt
             if w[b, 0] == 0.0 and w[b, 1] == 0.0 and w[b, 2] == 0.0:
                 continue
-            m = _support_arrays(body_f, sup_i, sup_f, ak, b, rx, ry, a)
+            m = _support_arrays(body_f, sstart, scount, sup_f, ak, b, rx, ry, a)
             ratio = body_p[b, 4] + body_p[b, 5] * math.log1p(body_f[b, 6] / ageing_time)
             for i in range(m):
                 a[i] *= ratio
+            L = body_p[b, 2]
+            # cheap lower bound of the gauge from the last motion direction; the exact
+            # solve runs only near the limit (the wrench changes slowly while stuck)
+            d_warm = 0.0
+            for i in range(m):
+                vx = qwarm[b, 0] - qwarm[b, 2] * ry[i] / L
+                vy = qwarm[b, 1] + qwarm[b, 2] * rx[i] / L
+                d_warm += a[i] * math.sqrt(vx * vx + vy * vy)
+            p_warm = w[b, 0] * qwarm[b, 0] + w[b, 1] * qwarm[b, 1] + w[b, 2] / L * qwarm[b, 2]
+            if d_warm > 0.0 and p_warm < 0.9 * d_warm and counters[0] % 16 != 0:
+                continue
             for c3 in range(3):
                 qtmp[c3] = qwarm[b, c3]
-            g = gauge(rx[:m], ry[:m], a[:m], body_p[b, 2], w[b, 0], w[b, 1], w[b, 2], qtmp, 4)
+            g = gauge(rx[:m], ry[:m], a[:m], L, w[b, 0], w[b, 1], w[b, 2], qtmp, 4)
             for c3 in range(3):
                 qwarm[b, c3] = qtmp[c3]
             if g >= 1.0:

@@ -190,6 +190,8 @@ class PushingWorld:
         self.vstart = np.array(vstart, dtype=np.int64)
         self.vcount = np.array(vcount, dtype=np.int64)
         self.sup_i = np.array(sup_i, dtype=np.int64)
+        self.scount = np.bincount(self.sup_i, minlength=nb).astype(np.int64)
+        self.sstart = np.concatenate([[0], np.cumsum(self.scount)[:-1]]).astype(np.int64)
         self.sup_f = np.array(sup_f, dtype=float)
         self.walls = np.array(
             [
@@ -205,10 +207,11 @@ class PushingWorld:
         ns = len(self.sup_i)
         self.jm = np.ones(ns)
         self.ak = np.zeros(ns)
+        self.fbroad = np.zeros(ns)
         self.qwarm = np.zeros((nb, 3))
         self.counters = np.zeros(2, dtype=np.int64)
         period = 2 * math.pi * math.sqrt(m_min / k_max)
-        nsub = max(1, math.ceil(params.dt_s / (period / 24)))
+        nsub = max(1, math.ceil(params.dt_s / (period / 12)))
         pu = params.pusher
         self.par = np.array(
             [
@@ -266,15 +269,16 @@ class PushingWorld:
         out_slip = np.empty(n, dtype=np.int8)
         step_block(
             b, self.samples * self.params.dt_s, self.body_f, self.body_i, self.body_p,
-            self.sup_i, self.sup_f, self.verts, self.vstart, self.vcount, self.walls,
+            self.sup_i, self.sstart, self.scount, self.sup_f, self.verts, self.vstart, self.vcount, self.walls,
             self.tip_f, self.tip_i, self.fk, self.fw, self.fphi, self.famp, self.jm, self.ak,
+            self.fbroad,
             self.qwarm, self.jt, self.js, self.jf, self.counters, self.par,
             out_force, out_pose, out_contact, out_touch, out_slip,
         )
         self.samples += n
         return PushBlock(out_force, out_pose, out_contact, out_touch, out_slip)
 
-    _STATE = ("body_f", "body_i", "tip_f", "tip_i", "jm", "ak", "qwarm", "counters")
+    _STATE = ("body_f", "body_i", "tip_f", "tip_i", "jm", "ak", "fbroad", "qwarm", "counters")
 
     def snapshot(self) -> dict[str, object]:
         """Complete mutable state, for an exact :meth:`restore`."""

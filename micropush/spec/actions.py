@@ -50,8 +50,8 @@ def _event_name(value: object) -> str:
     if not isinstance(value, str) or value not in EVENTS:
         raise PydanticCustomError(
             "event",
-            "unknown event {value!r}; expected one of: {known}",
-            {"value": value, "known": ", ".join(EVENTS)},
+            "unknown event {value}; expected one of: {known}",
+            {"value": repr(value), "known": ", ".join(EVENTS)},
         )
     return value
 

@@ -31,7 +31,7 @@ class StateSpec(SpecModel):
     def _action_or_use(self) -> Self:
         if (self.action is None) == (self.use is None):
             raise PydanticCustomError("state", "expected exactly one of: action, use")
-        if self.use is None and "with_" in self.model_fields_set:
+        if self.use is None and self.with_:
             raise PydanticCustomError("state", "'with' is only allowed together with 'use'")
         return self
 
@@ -48,8 +48,8 @@ def check_machine(title: str, initial: str, states: dict[str, StateSpec]) -> Non
             {
                 "type": PydanticCustomError(
                     "state_name",
-                    "no state {name!r}; states are: {names}",
-                    {"name": initial, "names": names},
+                    "no state {name}; states are: {names}",
+                    {"name": repr(initial), "names": names},
                 ),
                 "loc": ("initial",),
                 "input": initial,
@@ -62,8 +62,8 @@ def check_machine(title: str, initial: str, states: dict[str, StateSpec]) -> Non
                     {
                         "type": PydanticCustomError(
                             "state_name",
-                            "no state {name!r}; expected a state ({names}) or one of: {terms}",
-                            {"name": target, "names": names, "terms": ", ".join(TERMINALS)},
+                            "no state {name}; expected a state ({names}) or one of: {terms}",
+                            {"name": repr(target), "names": names, "terms": ", ".join(TERMINALS)},
                         ),
                         "loc": ("states", name, "on", event),
                         "input": target,

@@ -16,10 +16,12 @@ from pydantic import (
     Field,
     ModelWrapValidatorHandler,
     PrivateAttr,
+    SerializerFunctionWrapHandler,
     ValidationError,
+    model_serializer,
     model_validator,
 )
-from pydantic_core import InitErrorDetails, PydanticCustomError
+from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError
 
 from micropush.errors import ConfigError, Issue
 from micropush.spec.base import SpecModel
@@ -65,6 +67,18 @@ def substitute(data: Any, values: Mapping[str, object]) -> Any:
     return data
 
 
+def _as_init_error(err: ErrorDetails) -> InitErrorDetails:
+    """Re-raisable form of a reported error, keeping its type, message and context."""
+    ctx = err.get("ctx")
+    return {
+        "type": PydanticCustomError(
+            err["type"], err["msg"].replace("{", "(").replace("}", ")"), ctx
+        ),
+        "loc": err["loc"],
+        "input": err["input"],
+    }
+
+
 class MacroSpec(SpecModel):
     """A named, parameterised state machine."""
 
@@ -92,8 +106,8 @@ class MacroSpec(SpecModel):
             {
                 "type": PydanticCustomError(
                     "parameter",
-                    "unknown parameter {name!r}; declared: {known}",
-                    {"name": name, "known": ", ".join(params) or "none"},
+                    "unknown parameter {name}; declared: {known}",
+                    {"name": repr(name), "known": ", ".join(params) or "none"},
                 ),
                 "loc": ("states", *path),
                 "input": f"${name}",
@@ -106,12 +120,22 @@ class MacroSpec(SpecModel):
         except ValidationError as e:
             if not unknown:
                 raise
-            errors = [*unknown, *e.errors()]  # type: ignore[list-item]
+            # "$name" left in place also fails its field; the unknown-name error says it all.
+            others = [_as_init_error(err) for err in e.errors() if err["type"] != "parameter"]
+            errors = [*unknown, *others]
             raise ValidationError.from_exception_data(cls.__name__, errors) from None
         if unknown:
             raise ValidationError.from_exception_data(cls.__name__, unknown)
         spec._template = template
         return spec
+
+    @model_serializer(mode="wrap")
+    def _dump_template(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Dump the states as written, with their ``$parameter`` references."""
+        out: dict[str, Any] = handler(self)
+        if self._template and "states" in out:
+            out["states"] = copy.deepcopy(self._template["states"])
+        return out
 
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:

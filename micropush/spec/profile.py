@@ -8,9 +8,9 @@ profile these are the simulation's parameters. SI units after validation.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from micropush.spec.base import SpecModel
 from micropush.spec.detectors import DetectorSpec, ThresholdDetectorSpec
@@ -80,22 +80,34 @@ class StageAxisSpec(SpecModel):
     travel: Range
 
 
-def _axis(resolution: str, backlash: str) -> StageAxisSpec:
-    return StageAxisSpec.model_validate(
-        {
-            "resolution": resolution,
-            "backlash": backlash,
-            "max_speed": "2 mm/s",
-            "travel": ["-5 mm", "5 mm"],
-        }
-    )
+#: Per-axis defaults: a stepper stage in x, a fine piezo stage in y.
+AXIS_DEFAULTS: dict[str, dict[str, Any]] = {
+    axis: {
+        "resolution": resolution,
+        "backlash": backlash,
+        "max_speed": "2 mm/s",
+        "travel": ["-5 mm", "5 mm"],
+    }
+    for axis, resolution, backlash in (("x", "0.6 um", "7 um"), ("y", "0.01 um", "0 um"))
+}
 
 
 class StagesSpec(SpecModel):
-    """The x and y axes: a stepper stage in x, a fine piezo stage in y by default."""
+    """The x and y axes; fields left out of an axis take that axis' defaults."""
 
-    x: StageAxisSpec = Field(default_factory=lambda: _axis("0.6 um", "7 um"))
-    y: StageAxisSpec = Field(default_factory=lambda: _axis("0.01 um", "0 um"))
+    x: StageAxisSpec = Field(default_factory=lambda: StageAxisSpec(**AXIS_DEFAULTS["x"]))
+    y: StageAxisSpec = Field(default_factory=lambda: StageAxisSpec(**AXIS_DEFAULTS["y"]))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill_axes(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        out = dict(data)
+        for axis, defaults in AXIS_DEFAULTS.items():
+            if isinstance(out.get(axis), dict):
+                out[axis] = defaults | out[axis]
+        return out
 
 
 class CameraSpec(SpecModel):
