@@ -27,12 +27,12 @@ scene:
   supports:
     model: asperities
     count: 12
-    concentration: 0.6
+    concentration: 3.0
     seed: 7
   friction:
     kinetic: 0.35
-    static_ratio: 1.15
-    ageing: 0.12
+    static_ratio: 1.35
+    ageing: 0.14
     ageing_time: "1 ms"
     adhesion: "4.9 uN"
   field:
@@ -42,6 +42,8 @@ scene:
     modes: 8
     jump_rate: "0.12 Hz"
     jump_size: 0.5
+    roughness: 0.2
+    roughness_length: "5 um"
   initial_dwell: "30 s"
   pusher_start: ["0 um", "-600 um"]
 

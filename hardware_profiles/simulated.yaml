@@ -11,7 +11,7 @@ description: >-
 # The runtime hands samples around in blocks of `block` seconds.
 sample_rate: "10 kHz"
 vision_rate: "30 Hz"
-block: "10 ms"
+block: "50 ms"
 pacing: virtual
 
 # Pushing paper = alignment of microparts by force-controlled pushing; COF-estimation

@@ -16,7 +16,7 @@ import traceback
 from collections.abc import Callable, Sequence
 
 from micropush import __version__
-from micropush.errors import ConfigError, MicropushError
+from micropush.errors import ConfigError, Issue, MicropushError
 from micropush.loader import load_any
 from micropush.spec import ExperimentSpec, MacroSpec, ProfileSpec
 
@@ -65,12 +65,80 @@ def _schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- run
+
+
+def _run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="experiment YAML file")
+    parser.add_argument("--seed", type=int, default=None, help="override the experiment's seed")
+    parser.add_argument("--out", metavar="DIR", default=None,
+                        help="run directory (default: runs/<name>-<time>-seed<N>)")
+    parser.add_argument("--profile", metavar="NAME|FILE", default=None,
+                        help="hardware profile (default: the experiment's, else simulated)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Run an experiment on a hardware profile and record it in a run directory."""
+    from pathlib import Path
+
+    from micropush.loader import load_experiment, resolve_macro, resolve_profile
+    from micropush.report.progress import RunProgress
+    from micropush.runtime.session import run_experiment
+
+    experiment = load_experiment(args.file)
+    profile = resolve_profile(args.profile or experiment.profile)
+    base = Path(args.file).resolve().parent
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and any(out.iterdir()):
+        raise ConfigError(Issue("<argument>", 1, 1, "--out",
+                                f"{out} already exists and is not empty"))
+    with RunProgress(experiment, enabled=not args.no_progress) as progress:
+        result = run_experiment(
+            experiment, profile, lambda name: resolve_macro(name, base_dir=base),
+            seed=args.seed, out_dir=out, on_block=progress.update,
+            notice=lambda msg: print(f"notice: {msg}", file=sys.stderr),
+        )
+    s = result.summary
+    p = s.final_pose
+    print(f"{s.status}: {s.reason}; final pose x={p.x_um:.1f} um y={p.y_um:.1f} um "
+          f"theta={p.theta_deg:.2f} deg; max force {s.max_force_uN:.2f} uN "
+          f"(limit {s.force_limit_uN:.1f} uN) -> {result.run_dir}")
+    return EXIT_OK if s.status == "succeeded" else EXIT_ERROR
+
+
+# ---------------------------------------------------------------- bench
+
+
+def _bench_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("what", choices=["sim"], help="what to measure")
+    parser.add_argument("--json", action="store_true",
+                        help="end with one JSON object on the last line")
+    parser.add_argument("--runs", type=int, default=5, help="timed runs (median reported)")
+    parser.add_argument("--duration", type=float, default=10.0, metavar="S",
+                        help="virtual seconds per run")
+
+
+def _bench(args: argparse.Namespace) -> int:
+    """Measure performance figures; see micropush.bench."""
+    from micropush.bench.sim import bench_sim
+
+    figures = bench_sim(runs=args.runs, duration=args.duration)
+    for key, value in figures.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    if args.json:
+        print(json.dumps(figures))
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- registry
 
 #: Subcommand name → (add its arguments, run it). The handler's docstring is its help.
 COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "validate": (_validate_arguments, _validate),
     "schema": (_schema_arguments, _schema),
+    "run": (_run_arguments, _run),
+    "bench": (_bench_arguments, _bench),
 }
 
 

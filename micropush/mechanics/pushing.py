@@ -49,8 +49,8 @@ class FrictionParams:
     """Support friction: kinetic coefficient, static/kinetic ratio and contact ageing."""
 
     kinetic: float = 0.35
-    static_ratio: float = 1.15
-    ageing: float = 0.12
+    static_ratio: float = 1.35
+    ageing: float = 0.14
     ageing_time_s: float = 1e-3
     adhesion_N: float = 4.9e-6
 
@@ -100,8 +100,8 @@ class FieldParams:
     correlation_length_m: float = 40e-6
     drift_time_s: float = 20.0
     modes: int = 8
-    roughness_variation: float = 0.12
-    roughness_length_m: float = 3e-6
+    roughness_variation: float = 0.2
+    roughness_length_m: float = 5e-6
     jump_rate_Hz: float = 0.12
     jump_size: float = 0.5
     horizon_s: float = 3600.0

@@ -161,3 +161,142 @@ def breakaway_force(
     d = np.asarray(direction, dtype=float)
     w = point_force_wrench(contact, d / np.linalg.norm(d))
     return 1.0 / motion_for_wrench(points, a, w).gauge
+
+
+@dataclass(frozen=True)
+class PushMotion:
+    """Quasi-static motion of a part pushed at a point by a kinematic pusher.
+
+    ``twist`` (m/s, m/s, rad/s) at the centre of mass; ``force`` (N, world) the pusher
+    force at the contact (its magnitude is the friction it overcomes); ``mode`` is
+    ``"sticking"`` or ``"sliding"`` (the tip slides along the edge: the force lies on an
+    edge of the friction cone).
+    """
+
+    twist: FloatArray
+    force: FloatArray
+    mode: str
+
+
+def _moment_about(points: FloatArray, a: FloatArray, twist: FloatArray,
+                  c: FloatArray) -> tuple[FloatArray, float]:
+    w = friction_wrench(points, a, twist)
+    return w[:2], float(w[2] - (c[0] * w[1] - c[1] * w[0]))
+
+
+def push_motion(
+    points: ArrayLike,
+    a: ArrayLike,
+    contact: ArrayLike,
+    inward_normal: ArrayLike,
+    pusher_velocity: ArrayLike,
+    tip_friction: float,
+) -> PushMotion:
+    """Twist of a part pushed at ``contact`` (m, relative to its centre of mass, world
+    axes) by a point moving at ``pusher_velocity`` (m/s), Mason's quasi-static pushing.
+
+    Sticking is tried first: the contact point moves with the pusher and the part turns
+    at the rate whose friction wrench has no moment about the contact. If that force
+    leaves the friction cone ``|F_t| <= mu_c F_n`` (paper 001 eq. 4), the tip slides:
+    the force lies on the cone's edge and only the normal velocity is imposed.
+    """
+    p, m = _arrays(points, a)
+    c = np.asarray(contact, dtype=float)
+    n = np.asarray(inward_normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    t = np.array([-n[1], n[0]])
+    vp = np.asarray(pusher_velocity, dtype=float)
+    if vp @ n <= 0:
+        raise MechanicsError("the pusher moves away from the edge: no pushing contact")
+
+    def twist_of(om: float) -> FloatArray:
+        return np.array([vp[0] + om * c[1], vp[1] - om * c[0], om])
+
+    L = _char_length(p)
+    scale = float(np.linalg.norm(vp)) / L
+
+    def g(om: float) -> float:
+        return _moment_about(p, m, twist_of(om), c)[1]
+
+    lo, hi = -scale, scale
+    while g(lo) * g(hi) > 0 and hi < 1e8 * scale:
+        lo *= 4.0
+        hi *= 4.0
+    from scipy.optimize import brentq
+
+    om = float(brentq(g, lo, hi, xtol=1e-14 * scale, rtol=1e-12, maxiter=200))
+    q = twist_of(om)
+    f_fric, _ = _moment_about(p, m, q, c)
+    force = -f_fric
+    fn, ft = float(force @ n), float(force @ t)
+    if fn > 0 and abs(ft) <= tip_friction * fn * (1 + 1e-9):
+        return PushMotion(q, force, "sticking")
+    best: PushMotion | None = None
+    for sign in (1.0, -1.0):
+        d = n + sign * tip_friction * t
+        d = d / np.linalg.norm(d)
+        motion = motion_for_wrench(p, m, point_force_wrench(c, d))
+        qs = motion.twist
+        vc = np.array([qs[0] - qs[2] * c[1], qs[1] + qs[2] * c[0]])
+        vn = float(vc @ n)
+        if vn <= 0:
+            continue
+        qs = qs * float(vp @ n) / vn
+        slip = float((vp - np.array([qs[0] - qs[2] * c[1], qs[1] + qs[2] * c[0]])) @ t)
+        # the tangential force on the part points along the pusher's slip over the part
+        if sign * slip >= -1e-12 * float(np.linalg.norm(vp)):
+            mag = dissipation(p, m, qs) / float(d @ vc * float(vp @ n) / vn)
+            best = PushMotion(qs, d * mag, "sliding")
+            break
+    if best is None:
+        raise MechanicsError("no consistent sliding mode for this push")
+    return best
+
+
+def push_path(
+    points: ArrayLike,
+    a: ArrayLike,
+    vertices: ArrayLike,
+    edge: int,
+    offset: float,
+    pusher_velocity: ArrayLike,
+    tip_friction: float,
+    duration: float,
+    steps: int = 2000,
+    pose0: ArrayLike = (0.0, 0.0, 0.0),
+) -> tuple[FloatArray, FloatArray]:
+    """Integrate quasi-static pushing with a kinematic point pusher (pure math).
+
+    The pusher starts touching ``edge`` of the part (object-frame ``vertices``, CCW) at
+    ``offset`` (m) from the edge's middle and moves at ``pusher_velocity`` (m/s, world)
+    for ``duration`` s. Returns times (s) and poses (x, y, theta) of the part. The tip
+    slides along the edge when the cone requires it; the run ends early if it leaves
+    the edge.
+    """
+    from micropush.mechanics.geometry import outward_normals, rotation
+
+    v = np.asarray(vertices, dtype=float)
+    pts = np.asarray(points, dtype=float)
+    e0, e1 = v[edge], v[(edge + 1) % len(v)]
+    tang = (e1 - e0) / np.linalg.norm(e1 - e0)
+    s = 0.5 * float(np.linalg.norm(e1 - e0)) + offset
+    n_body = -outward_normals(v)[edge]
+    pose = np.asarray(pose0, dtype=float).copy()
+    vp = np.asarray(pusher_velocity, dtype=float)
+    dt = duration / steps
+    times = [0.0]
+    poses = [pose.copy()]
+    edge_len = float(np.linalg.norm(e1 - e0))
+    for k in range(steps):
+        R = rotation(pose[2])
+        c_world_rel = R @ (e0 + s * tang)
+        motion = push_motion(pts @ R.T, a, c_world_rel, R @ n_body, vp, tip_friction)
+        q = motion.twist
+        vc = np.array([q[0] - q[2] * c_world_rel[1], q[1] + q[2] * c_world_rel[0]])
+        s += float((vp - vc) @ (R @ tang)) * dt
+        pose = pose + q * dt
+        times.append((k + 1) * dt)
+        poses.append(pose.copy())
+        if not 0.0 <= s <= edge_len:
+            break
+    return np.array(times), np.array(poses)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -81,6 +81,7 @@ class Executor:
         self.max_force = 0.0
         self.event_counts: Counter[str] = Counter()
         self.state_path = ""
+        self.machine_path = ""
         self.failure_detail = ""
         self.handlers: dict[str, Callable[[Any], Outcome]] = {
             "tare": self._tare,
@@ -104,19 +105,22 @@ class Executor:
                       transitions=transitions, auto_transitions=False,
                       ignore_invalid_triggers=False)
         parent = self.state_path
+        self.machine_path = f"{parent}/{name}" if parent else name
         while model.state not in TERMINAL:
             current = model.state
-            self.state_path = f"{parent}/{name}.{current}" if parent else f"{name}.{current}"
+            self.state_path = f"{self.machine_path}.{current}"
             spec = machine.states[current]
             outcome = self._execute_state(spec)
             if outcome.event not in spec.on:
-                self.state_path = parent
                 self._transition(current, "failed", outcome.event,
                                  f"no transition for {outcome.event!r} in state {current!r}")
+                self.state_path = parent
+                self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
                 return "failed"
             model.trigger(outcome.event)  # type: ignore[attr-defined]
             self._transition(current, model.state, outcome.event, outcome.detail)
         self.state_path = parent
+        self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
         return model.state
 
     def _execute_state(self, spec: Any) -> Outcome:
@@ -131,7 +135,7 @@ class Executor:
     def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
         if dst == "failed":
             self.failure_detail = f"{src}: {detail or event}"
-        self.recorder.transition({"t": self.rig.time, "machine": self.state_path or "run",
+        self.recorder.transition({"t": self.rig.time, "machine": self.machine_path,
                                   "from": src, "to": dst, "event": event, "detail": detail})
 
     # ------------------------------------------------------------------ actions
@@ -143,7 +147,7 @@ class Executor:
             forces.append(blk.force)
             n -= len(blk)
         self.tare_offset = float(np.mean(np.concatenate(forces)))
-        self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, 0))
+        self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, self.rig.samples - 1))
         return Outcome("done")
 
     def _wait(self, action: Any) -> Outcome:
@@ -206,7 +210,8 @@ class Executor:
                 return Outcome("done")
             if self.rig.time > timeout:
                 self.rig.stop()
-                self._event(Event("timeout", self.rig.time, "runtime", distance, 0))
+                self._event(Event("timeout", self.rig.time, "runtime", distance,
+                                  self.rig.samples - 1))
                 return Outcome("timeout")
 
     def _guarded_block(self, n: int, until: set[str]) -> Any:
@@ -236,6 +241,7 @@ class Executor:
             d.process(blk.t, blk.force - self.tare_offset)
         self.rig.stop()
         self._record(blk)
+        first = replace(first, sample=self.rig.samples - 1)
         self._event(first)
         if first.type == "force_limit":
             raise Abort(f"force limit {self.supervisor.limits.force * 1e6:.1f} uN reached: "

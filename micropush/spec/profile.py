@@ -143,7 +143,7 @@ class ProfileSpec(SpecModel):
     description: str = ""
     sample_rate: PositiveFrequency = "10 kHz"
     vision_rate: PositiveFrequency = "30 Hz"
-    block: Annotated[Time, Field(gt=0)] = "10 ms"
+    block: Annotated[Time, Field(gt=0)] = "50 ms"
     pacing: Literal["virtual", "wall"] = "virtual"
     pusher: PusherSpec = Field(default_factory=PusherSpec)
     sensor: SensorSpec = Field(default_factory=SensorSpec)

@@ -47,7 +47,7 @@ class SupportsSpec(SpecModel):
 
     model: Literal["asperities", "corners", "uniform", "points"] = "asperities"
     count: Annotated[int, Field(ge=1)] = 12
-    concentration: Annotated[float, Field(ge=0)] = 0.6
+    concentration: Annotated[float, Field(ge=0)] = 3.0
     seed: int = 7
     points: list[SupportPointSpec] | None = None
 
@@ -69,8 +69,8 @@ class FrictionSpec(SpecModel):
     """
 
     kinetic: Annotated[float, Field(gt=0)] = 0.35
-    static_ratio: Annotated[float, Field(ge=1)] = 1.15
-    ageing: Annotated[float, Field(ge=0)] = 0.12
+    static_ratio: Annotated[float, Field(ge=1)] = 1.35
+    ageing: Annotated[float, Field(ge=0)] = 0.14
     ageing_time: Annotated[Time, Field(gt=0)] = "1 ms"
     adhesion: Annotated[Force, Field(ge=0)] = "4.9 uN"
 
@@ -91,8 +91,8 @@ class FieldSpec(SpecModel):
     modes: Annotated[int, Field(ge=1)] = 8
     jump_rate: Annotated[Frequency, Field(ge=0)] = "0.12 Hz"
     jump_size: Annotated[float, Field(ge=0)] = 0.5
-    roughness: Annotated[float, Field(ge=0)] = 0.12
-    roughness_length: Annotated[Length, Field(gt=0)] = "3 um"
+    roughness: Annotated[float, Field(ge=0)] = 0.2
+    roughness_length: Annotated[Length, Field(gt=0)] = "5 um"
 
 
 class WallSpec(SpecModel):
