@@ -131,6 +131,28 @@ def _bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- reproduce
+
+
+def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("what", choices=["forces"], help="which paper result")
+    parser.add_argument("--seeds", type=int, default=10, help="number of seeded pushes")
+    parser.add_argument("--json", action="store_true",
+                        help="end with one JSON object on the last line")
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    """Reproduce a paper result on the simulated profile and print its figures."""
+    from micropush.bench.pushes import reproduce_forces
+
+    figures = reproduce_forces(seeds=args.seeds)
+    for key, value in figures.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    if args.json:
+        print(json.dumps(figures))
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- registry
 
 #: Subcommand name → (add its arguments, run it). The handler's docstring is its help.
@@ -139,6 +161,7 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "schema": (_schema_arguments, _schema),
     "run": (_run_arguments, _run),
     "bench": (_bench_arguments, _bench),
+    "reproduce": (_reproduce_arguments, _reproduce),
 }
 
 

@@ -119,3 +119,26 @@ def force_statistics(experiment: Any, profile: Any, seeds: range | list[int],
         "min_mean_force_uN": float(np.min([p.mean_force for p in stats])) * 1e6,
         "max_mean_force_uN": float(np.max([p.mean_force for p in stats])) * 1e6,
     }
+
+
+def reproduce_forces(seeds: int = 10, offset: float = 200e-6) -> dict[str, float]:
+    """Paper 001 §3 on the built-in push_once scene: central and off-centre pushes.
+
+    Paper: mean 2.2 uN (0.8-3.5), break-away 5.8 uN, sigma 25 % of the mean within a
+    sequence, about 50 % of the force when pushed 0.2 mm off centre.
+    """
+    from micropush.loader import load_experiment, resolve_profile
+    from micropush.resources import builtin_file
+
+    path = builtin_file("experiments", "push_once")
+    assert path is not None
+    experiment = load_experiment(path)
+    profile = resolve_profile(experiment.profile)
+    central = force_statistics(experiment, profile, range(seeds))
+    side = force_statistics(experiment, profile, range(seeds), offset=offset)
+    out = {f"central_{k}": v for k, v in central.items() if k != "sequences"}
+    out["sequences"] = float(seeds)
+    out["offset_um"] = offset * 1e6
+    out["offset_mean_force_uN"] = side["mean_force_uN"]
+    out["offset_force_ratio"] = side["mean_force_uN"] / central["mean_force_uN"]
+    return out

@@ -7,7 +7,6 @@ positions in m, speeds in m/s, times in s, rates in Hz.
 """
 
 # Names carry their SI unit (sample_rate_Hz), capitals included.
-# ruff: noqa: N802
 
 from __future__ import annotations
 

@@ -10,10 +10,11 @@ returns to zero and it sticks again. Stick-slip, break-away peaks, separation an
 contact loss all follow from that.
 
 Array layouts (nb bodies, ns supports, nv vertices, nw walls):
-    body_f[nb, 10]: x, y, theta, vx, vy, omega, age, spare x3
+    body_f[nb, 10]: x, y, theta, vx, vy, omega, age (s stuck), spare x3
     body_i[nb, 2]:  slipping flag, spare
     body_p[nb, 6]:  mass, inertia, L (char. length), damping c, static_ratio0, ageing
-    sup_i[ns]: body of each support (grouped: body b owns sstart[b] .. +scount[b]); sup_f[ns, 4]: px, py (object frame), load (N), mu_k
+    sup_i[ns]: body of each support (body b owns sstart[b] .. sstart[b] + scount[b]);
+    sup_f[ns, 4]: px, py (object frame), load (N), mu_k
     verts[nv, 2] (object frame, CCW), vstart[nb], vcount[nb]
     walls[nw, 5]: px, py, nx, ny (unit, free side), mu
     tip_f[4]: s (along the contact edge), prev base x, prev base y, spare
@@ -248,8 +249,17 @@ def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w
                 onx = (c * ey - sn * -ex) / ln  # outward normal of m's edge, world
                 ony = (sn * ey + c * -ex) / ln
                 fn = k_obj * depth
-                _add_wrench(w, b, body_f, px, py, fn * onx, fn * ony)
-                _add_wrench(w, m, body_f, px, py, -fn * onx, -fn * ony)
+                # Coulomb friction on the relative sliding of the two bodies at p
+                vbx = body_f[b, 3] - body_f[b, 5] * (py - body_f[b, 1])
+                vby = body_f[b, 4] + body_f[b, 5] * (px - body_f[b, 0])
+                vmx = body_f[m, 3] - body_f[m, 5] * (py - body_f[m, 1])
+                vmy = body_f[m, 4] + body_f[m, 5] * (px - body_f[m, 0])
+                vt = (vbx - vmx) * -ony + (vby - vmy) * onx
+                ft = -mu_obj * fn * math.tanh(vt / v_reg)
+                fx_b = fn * onx - ft * ony
+                fy_b = fn * ony + ft * onx
+                _add_wrench(w, b, body_f, px, py, fx_b, fy_b)
+                _add_wrench(w, m, body_f, px, py, -fx_b, -fy_b)
                 touch[b] = 1
                 touch[m] = 1
     return fx, fy

@@ -269,10 +269,10 @@ class PushingWorld:
         out_slip = np.empty(n, dtype=np.int8)
         step_block(
             b, self.samples * self.params.dt_s, self.body_f, self.body_i, self.body_p,
-            self.sup_i, self.sstart, self.scount, self.sup_f, self.verts, self.vstart, self.vcount, self.walls,
-            self.tip_f, self.tip_i, self.fk, self.fw, self.fphi, self.famp, self.jm, self.ak,
-            self.fbroad,
-            self.qwarm, self.jt, self.js, self.jf, self.counters, self.par,
+            self.sup_i, self.sstart, self.scount, self.sup_f, self.verts, self.vstart,
+            self.vcount, self.walls, self.tip_f, self.tip_i, self.fk, self.fw, self.fphi,
+            self.famp, self.jm, self.ak, self.fbroad, self.qwarm, self.jt, self.js, self.jf,
+            self.counters, self.par,
             out_force, out_pose, out_contact, out_touch, out_slip,
         )
         self.samples += n

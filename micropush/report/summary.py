@@ -118,8 +118,8 @@ class Summary(_Strict):
     final_pose: Pose
     goal: Pose | None
     error: PoseError | None
-    max_force_uN: float  # noqa: N815 (unit suffix)
-    force_limit_uN: float  # noqa: N815 (unit suffix)
+    max_force_uN: float
+    force_limit_uN: float
     events: dict[str, int]
     experiment: str
     profile: str

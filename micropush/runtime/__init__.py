@@ -1,1 +1,25 @@
-"""runtime."""
+"""The runtime: the only layer that owns time, devices and files.
+
+It executes an experiment's state machine against a rig (:mod:`.executor`), enforces
+the limits (:mod:`.safety`) and writes the run directory (:mod:`.recorder`).
+"""
+
+from micropush.runtime.clock import WallPacer
+from micropush.runtime.executor import Executor, Outcome, build_detectors
+from micropush.runtime.recorder import Channel, Recorder
+from micropush.runtime.safety import Limits, Supervisor
+from micropush.runtime.session import RunResult, default_run_dir, run_experiment
+
+__all__ = [
+    "Channel",
+    "Executor",
+    "Limits",
+    "Outcome",
+    "Recorder",
+    "RunResult",
+    "Supervisor",
+    "WallPacer",
+    "build_detectors",
+    "default_run_dir",
+    "run_experiment",
+]

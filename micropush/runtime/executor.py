@@ -18,15 +18,14 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from transitions import Machine
 
 from micropush.errors import ConfigError, Issue, RunError, SafetyViolation
+from micropush.fsm import CompiledMachine
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
 from micropush.runtime.safety import Supervisor
 from micropush.signals.events import Event
 from micropush.signals.threshold import ThresholdDetector
 
-TERMINAL = ("succeeded", "failed", "aborted")
 EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0),
                    "right": (1.0, 0.0)}
 
@@ -45,12 +44,6 @@ class Outcome:
 
     event: str
     detail: str = ""
-
-
-class _Model:
-    """The object whose ``state`` the transitions machine drives."""
-
-    state: str
 
 
 class Executor:
@@ -94,34 +87,25 @@ class Executor:
     # ------------------------------------------------------------------ machine
     def run_machine(self, machine: Any, name: str) -> str:
         """Run a machine spec to a terminal state and return that state's name."""
-        states = list(machine.states)
-        model = _Model()
-        transitions = [
-            {"trigger": event, "source": src, "dest": dst}
-            for src, st in machine.states.items()
-            for event, dst in st.on.items()
-        ]
-        fsm = Machine(model=model, states=[*states, *TERMINAL], initial=machine.initial,
-                      transitions=transitions, auto_transitions=False,
-                      ignore_invalid_triggers=False)
+        fsm = CompiledMachine(machine)
         parent = self.state_path
         self.machine_path = f"{parent}/{name}" if parent else name
-        while model.state not in TERMINAL:
-            current = model.state
-            self.state_path = f"{self.machine_path}.{current}"
-            spec = machine.states[current]
-            outcome = self._execute_state(spec)
-            if outcome.event not in spec.on:
-                self._transition(current, "failed", outcome.event,
-                                 f"no transition for {outcome.event!r} in state {current!r}")
-                self.state_path = parent
-                self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
-                return "failed"
-            model.trigger(outcome.event)  # type: ignore[attr-defined]
-            self._transition(current, model.state, outcome.event, outcome.detail)
-        self.state_path = parent
-        self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
-        return model.state
+        try:
+            while not fsm.finished:
+                current = fsm.state
+                self.state_path = f"{self.machine_path}.{current}"
+                outcome = self._execute_state(fsm.current())
+                if not fsm.accepts(outcome.event):
+                    self._transition(current, "failed", outcome.event,
+                                     f"no transition for {outcome.event!r} in state "
+                                     f"{current!r}")
+                    return "failed"
+                self._transition(current, fsm.fire(outcome.event), outcome.event,
+                                 outcome.detail)
+            return fsm.state
+        finally:
+            self.state_path = parent
+            self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
 
     def _execute_state(self, spec: Any) -> Outcome:
         if spec.use is not None:

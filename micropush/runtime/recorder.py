@@ -182,6 +182,7 @@ class Recorder:
         # Rows wait in memory and reach the file in batches (at each flush, or once a
         # chunk's worth has gathered): far fewer HDF5 calls than one write per block.
         self._pending_samples: list[dict[str, np.ndarray]] = []
+        self._sample_ds: dict[str, h5py.Dataset] = {}
         self._pending_sample_rows = 0
         self._written_samples = 0
         self._pending_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
@@ -534,10 +535,12 @@ class Recorder:
             blocks, self._pending_samples = self._pending_samples, []
             n, self._pending_sample_rows = self._pending_sample_rows, 0
             start = self._written_samples
-            samples = h5["samples"]
+            if not self._sample_ds:
+                samples = h5["samples"]
+                self._sample_ds = {c.name: samples[c.name] for c in self._channels}
             for c in self._channels:
                 data = np.concatenate([b[c.name] for b in blocks], axis=0)
-                ds = samples[c.name]
+                ds = self._sample_ds[c.name]
                 ds.resize(start + n, axis=0)
                 ds[start:] = data
             self._written_samples = start + n

@@ -87,7 +87,8 @@ def run_experiment(
     channels = SIM_CHANNELS if rig.kind == "simulated" else HW_CHANNELS
     block = max(1, round(profile.block * rig.sample_rate_Hz))
     wall0 = time.perf_counter()
-    recorder = Recorder(run_dir, channels, frame_vertices=len(experiment.workpiece.shape.vertices()),
+    n_vertices = len(experiment.workpiece.shape.vertices())
+    recorder = Recorder(run_dir, channels, frame_vertices=n_vertices,
                         sample_rate_Hz=rig.sample_rate_Hz, deterministic=True)
     with recorder:
         recorder.write_resolved(_dump(experiment) | {"seed": seed}, _dump(profile))
@@ -107,6 +108,13 @@ def run_experiment(
         except MicropushError as exc:
             status, reason = "aborted", f"{type(exc).__name__}: {exc}"
             rig.stop()
+        except BaseException as exc:
+            # stop, keep the record readable, say why, and let the caller see the error
+            rig.stop()
+            recorder.finish(_summary(experiment, profile, rig, ex, "aborted",
+                                     f"internal error: {type(exc).__name__}: {exc}", seed,
+                                     time.perf_counter() - wall0, limits, recorder))
+            raise
         summary = _summary(experiment, profile, rig, ex, status, reason, seed,
                            time.perf_counter() - wall0, limits, recorder)
         recorder.finish(summary)

@@ -12,7 +12,6 @@ pose estimate from the noisy vertices: the area centroid and the angle of the fi
 """
 
 # Names carry their SI unit (sample_rate_Hz, force_N), capitals included.
-# ruff: noqa: N802, N815
 
 from __future__ import annotations
 

@@ -32,7 +32,6 @@ samples are split into blocks.
 """
 
 # Names carry their SI unit (sample_rate_Hz, force_N), capitals included.
-# ruff: noqa: N802, N815
 
 from __future__ import annotations
 

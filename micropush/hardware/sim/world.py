@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from micropush.hardware.clocks import VirtualClock
 from micropush.hardware.sim.camera import Camera, CameraParams, Frame
 from micropush.hardware.sim.sensor import ForceSensor, ForceSensorParams
 from micropush.hardware.sim.stage import StageAxisParams, XYStage
@@ -157,13 +158,18 @@ class SimulatedRig:
         )
         self.stage = XYStage(_axis(profile.stages.x), _axis(profile.stages.y),
                              tuple(self.params.pusher_start))
-        self.samples = 0
+        self.clock = VirtualClock(self.sample_rate_Hz)
         self._vertices = [b.vertices for b in self.params.bodies]
+
+    @property
+    def samples(self) -> int:
+        """Samples stepped so far."""
+        return self.clock.samples
 
     @property
     def time(self) -> float:
         """Virtual time (s) at the end of the last sample."""
-        return self.samples * self.dt
+        return self.clock.now()
 
     def move(self, target_xy: tuple[float, float], speed: float) -> None:
         """Start a straight move of the pusher base to target_xy (m) at speed (m/s)."""
@@ -198,7 +204,7 @@ class SimulatedRig:
             pose = pb.poses[k, 0]
             frames.append(self.camera.observe(t0 + (k + 1) * self.dt,
                                               to_world(self._vertices[0], pose)))
-        self.samples += n
+        self.clock.advance(n)
         return RigBlock(
             t=t0 + self.dt * np.arange(1, n + 1),
             force=sensed.force_N,
@@ -218,7 +224,7 @@ class SimulatedRig:
 
     def restore(self, snap: tuple[object, ...]) -> None:
         samples, st, wo, se, ca = snap
-        self.samples = int(samples)  # type: ignore[call-overload]
+        self.clock.samples = int(samples)  # type: ignore[call-overload]
         self.stage.restore(st)
         self.world.restore(wo)  # type: ignore[arg-type]
         self.sensor.restore(se)
