@@ -67,7 +67,8 @@ def test_public_all_is_complete_and_resolves(name: str) -> None:
     for attr in exported:
         assert getattr(module, attr, None) is not None, f"{name}.{attr} does not resolve"
     public = {
-        k for k, v in vars(module).items()
+        k
+        for k, v in vars(module).items()
         if not k.startswith("_") and getattr(v, "__module__", "").startswith(name + ".")
     }
     missing = public - set(exported)

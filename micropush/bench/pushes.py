@@ -104,8 +104,9 @@ def push_sequence(
     )
 
 
-def force_statistics(experiment: Any, profile: Any, seeds: range | list[int],
-                     offset: float = 0.0) -> dict[str, float]:
+def force_statistics(
+    experiment: Any, profile: Any, seeds: range | list[int], offset: float = 0.0
+) -> dict[str, float]:
     """Aggregate figures over seeded pushes, forces in uN (paper 001 Fig. 4)."""
     stats = [push_sequence(experiment, profile, s, offset=offset) for s in seeds]
     return {

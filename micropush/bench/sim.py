@@ -33,16 +33,22 @@ def _scene() -> tuple[Any, Any]:
     return experiment, resolve_profile(experiment.profile)
 
 
-def _one(experiment: Any, profile: Any, duration: float, seed: int,
-         record_dir: Path | None) -> float:
+def _one(
+    experiment: Any, profile: Any, duration: float, seed: int, record_dir: Path | None
+) -> float:
     rig = SimulatedRig(profile, experiment, seed)
     block = max(1, round(profile.block * rig.sample_rate_Hz))
     n_total = round(duration * rig.sample_rate_Hz)
     start = rig.position()
     recorder = None
     if record_dir is not None:
-        recorder = Recorder(record_dir, SIM_CHANNELS, frame_vertices=4,
-                            sample_rate_Hz=rig.sample_rate_Hz, deterministic=True)
+        recorder = Recorder(
+            record_dir,
+            SIM_CHANNELS,
+            frame_vertices=4,
+            sample_rate_Hz=rig.sample_rate_Hz,
+            deterministic=True,
+        )
     t0 = time.perf_counter()
     rig.move((start[0], start[1] + 0.2e-3 * duration * 1.05), 0.2e-3)
     done = 0
@@ -65,8 +71,9 @@ def bench_sim(runs: int = 5, duration: float = 10.0) -> dict[str, float]:
     _one(experiment, profile, 0.05, 0, None)
     plain = [_one(experiment, profile, duration, k, None) for k in range(runs)]
     with tempfile.TemporaryDirectory() as tmp:
-        recorded = [_one(experiment, profile, duration, k, Path(tmp) / f"r{k}")
-                    for k in range(runs)]
+        recorded = [
+            _one(experiment, profile, duration, k, Path(tmp) / f"r{k}") for k in range(runs)
+        ]
     return {
         "realtime_factor": statistics.median(plain),
         "realtime_factor_min": min(plain),

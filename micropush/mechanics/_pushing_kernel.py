@@ -38,8 +38,9 @@ from micropush.mechanics._kernels import gauge
 
 
 @njit(cache=True, inline="always")
-def _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t, field_norm,
-                     broad_too):
+def _update_friction(
+    body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t, field_norm, broad_too
+):
     """Friction magnitude of every support from the field at its world position.
 
     The first half of the modes is the broad, drifting component (refreshed only when
@@ -405,8 +406,9 @@ def step_block(
             counters[1] += 1
             refresh = True
         if refresh:
-            _update_friction(body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t,
-                             field_norm, broad)
+            _update_friction(
+                body_f, sup_i, sup_f, fk, fw, fphi, famp, jm, ak, fbroad, t, field_norm, broad
+            )
         counters[0] += 1
         b0x = tip_f[1]
         b0y = tip_f[2]
@@ -432,8 +434,18 @@ def step_block(
                     if body_i[b, 0] != 1:
                         continue
                     if _slip_substep(
-                        body_f, body_p, b, srx[b], sry[b], sa[b], mb[b], w[b, 0], w[b, 1],
-                        w[b, 2], h, v_stick
+                        body_f,
+                        body_p,
+                        b,
+                        srx[b],
+                        sry[b],
+                        sa[b],
+                        mb[b],
+                        w[b, 0],
+                        w[b, 1],
+                        w[b, 2],
+                        h,
+                        v_stick,
                     ):
                         still = True
                     else:

@@ -162,8 +162,9 @@ class PushingWorld:
         self.body_f = np.zeros((nb, 10))
         self.body_i = np.zeros((nb, 2), dtype=np.int64)
         self.body_p = np.zeros((nb, 6))
-        k_max = max(params.pusher.axial_stiffness, params.pusher.lateral_stiffness,
-                    params.object_stiffness)
+        k_max = max(
+            params.pusher.axial_stiffness, params.pusher.lateral_stiffness, params.object_stiffness
+        )
         m_min = math.inf
         for b, body in enumerate(params.bodies):
             v = as_ccw_about_centroid(body.vertices)
@@ -195,8 +196,12 @@ class PushingWorld:
         self.sup_f = np.array(sup_f, dtype=float)
         self.walls = np.array(
             [
-                (w.point[0], w.point[1], *(np.asarray(w.normal) / np.linalg.norm(w.normal)),
-                 w.friction)
+                (
+                    w.point[0],
+                    w.point[1],
+                    *(np.asarray(w.normal) / np.linalg.norm(w.normal)),
+                    w.friction,
+                )
                 for w in params.walls
             ],
             dtype=float,
@@ -215,9 +220,18 @@ class PushingWorld:
         pu = params.pusher
         self.par = np.array(
             [
-                params.dt_s, pu.lateral_stiffness, pu.axial_stiffness, pu.tip_friction,
-                params.object_stiffness, params.object_friction, params.field_every, nsub,
-                ages.pop(), 1e-6, self._field_norm, 5e-6,
+                params.dt_s,
+                pu.lateral_stiffness,
+                pu.axial_stiffness,
+                pu.tip_friction,
+                params.object_stiffness,
+                params.object_friction,
+                params.field_every,
+                nsub,
+                ages.pop(),
+                1e-6,
+                self._field_norm,
+                5e-6,
             ]
         )
         self.samples = 0
@@ -268,12 +282,39 @@ class PushingWorld:
         out_touch = np.empty(n, dtype=np.int8)
         out_slip = np.empty(n, dtype=np.int8)
         step_block(
-            b, self.samples * self.params.dt_s, self.body_f, self.body_i, self.body_p,
-            self.sup_i, self.sstart, self.scount, self.sup_f, self.verts, self.vstart,
-            self.vcount, self.walls, self.tip_f, self.tip_i, self.fk, self.fw, self.fphi,
-            self.famp, self.jm, self.ak, self.fbroad, self.qwarm, self.jt, self.js, self.jf,
-            self.counters, self.par,
-            out_force, out_pose, out_contact, out_touch, out_slip,
+            b,
+            self.samples * self.params.dt_s,
+            self.body_f,
+            self.body_i,
+            self.body_p,
+            self.sup_i,
+            self.sstart,
+            self.scount,
+            self.sup_f,
+            self.verts,
+            self.vstart,
+            self.vcount,
+            self.walls,
+            self.tip_f,
+            self.tip_i,
+            self.fk,
+            self.fw,
+            self.fphi,
+            self.famp,
+            self.jm,
+            self.ak,
+            self.fbroad,
+            self.qwarm,
+            self.jt,
+            self.js,
+            self.jf,
+            self.counters,
+            self.par,
+            out_force,
+            out_pose,
+            out_contact,
+            out_touch,
+            out_slip,
         )
         self.samples += n
         return PushBlock(out_force, out_pose, out_contact, out_touch, out_slip)

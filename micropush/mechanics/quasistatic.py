@@ -178,8 +178,9 @@ class PushMotion:
     mode: str
 
 
-def _moment_about(points: FloatArray, a: FloatArray, twist: FloatArray,
-                  c: FloatArray) -> tuple[FloatArray, float]:
+def _moment_about(
+    points: FloatArray, a: FloatArray, twist: FloatArray, c: FloatArray
+) -> tuple[FloatArray, float]:
     w = friction_wrench(points, a, twist)
     return w[:2], float(w[2] - (c[0] * w[1] - c[1] * w[0]))
 

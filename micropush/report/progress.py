@@ -40,9 +40,12 @@ class RunProgress:
     def __enter__(self) -> RunProgress:
         if self.enabled:
             self._progress = Progress(
-                TextColumn("{task.description}"), BarColumn(),
-                TextColumn("{task.fields[vt]:.2f} s virtual"), TimeElapsedColumn(),
-                console=Console(stderr=True), transient=True,
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.fields[vt]:.2f} s virtual"),
+                TimeElapsedColumn(),
+                console=Console(stderr=True),
+                transient=True,
             )
             self._progress.start()
             self._task = self._progress.add_task("starting", total=self.total, vt=0.0)
@@ -50,11 +53,16 @@ class RunProgress:
 
     def update(self, virtual_s: float, state: str) -> None:
         if self._progress is not None:
-            self._progress.update(self._task, completed=min(virtual_s, self.total),
-                                  description=state or "run", vt=virtual_s)
+            self._progress.update(
+                self._task,
+                completed=min(virtual_s, self.total),
+                description=state or "run",
+                vt=virtual_s,
+            )
 
-    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._progress is not None:
             self._progress.stop()
 

@@ -26,8 +26,7 @@ from micropush.runtime.safety import Supervisor
 from micropush.signals.events import Event
 from micropush.signals.threshold import ThresholdDetector
 
-EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0),
-                   "right": (1.0, 0.0)}
+EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 
 
 class Abort(Exception):
@@ -96,12 +95,14 @@ class Executor:
                 self.state_path = f"{self.machine_path}.{current}"
                 outcome = self._execute_state(fsm.current())
                 if not fsm.accepts(outcome.event):
-                    self._transition(current, "failed", outcome.event,
-                                     f"no transition for {outcome.event!r} in state "
-                                     f"{current!r}")
+                    self._transition(
+                        current,
+                        "failed",
+                        outcome.event,
+                        f"no transition for {outcome.event!r} in state {current!r}",
+                    )
                     return "failed"
-                self._transition(current, fsm.fire(outcome.event), outcome.event,
-                                 outcome.detail)
+                self._transition(current, fsm.fire(outcome.event), outcome.event, outcome.detail)
             return fsm.state
         finally:
             self.state_path = parent
@@ -119,8 +120,16 @@ class Executor:
     def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
         if dst == "failed":
             self.failure_detail = f"{src}: {detail or event}"
-        self.recorder.transition({"t": self.rig.time, "machine": self.machine_path,
-                                  "from": src, "to": dst, "event": event, "detail": detail})
+        self.recorder.transition(
+            {
+                "t": self.rig.time,
+                "machine": self.machine_path,
+                "from": src,
+                "to": dst,
+                "event": event,
+                "detail": detail,
+            }
+        )
 
     # ------------------------------------------------------------------ actions
     def _tare(self, action: Any) -> Outcome:
@@ -156,8 +165,9 @@ class Executor:
         start = point + action.standoff * normal
         out = self.guarded_move(tuple(start), max(action.speed, 1e-3), {"contact"})
         if out.event != "done":
-            return Outcome("failed", f"touched something ({out.event}) on the way to the "
-                                     "approach start")
+            return Outcome(
+                "failed", f"touched something ({out.event}) on the way to the approach start"
+            )
         target = start - (action.standoff + action.max_distance) * normal
         travel = self.guarded_move(tuple(target), action.speed, set(action.until))
         if travel.event == "done":
@@ -171,8 +181,7 @@ class Executor:
         return self.guarded_move(target, action.speed, set(action.until))
 
     # ---------------------------------------------------------------- primitive
-    def guarded_move(self, target: tuple[float, float], speed: float,
-                     until: set[str]) -> Outcome:
+    def guarded_move(self, target: tuple[float, float], speed: float, until: set[str]) -> Outcome:
         """Move the pusher base to ``target`` (m) at ``speed`` (m/s) until an event.
 
         Returns ``done`` when the target is reached or the event that ended the move;
@@ -194,8 +203,9 @@ class Executor:
                 return Outcome("done")
             if self.rig.time > timeout:
                 self.rig.stop()
-                self._event(Event("timeout", self.rig.time, "runtime", distance,
-                                  self.rig.samples - 1))
+                self._event(
+                    Event("timeout", self.rig.time, "runtime", distance, self.rig.samples - 1)
+                )
                 return Outcome("timeout")
 
     def _guarded_block(self, n: int, until: set[str]) -> Any:
@@ -228,8 +238,10 @@ class Executor:
         first = replace(first, sample=self.rig.samples - 1)
         self._event(first)
         if first.type == "force_limit":
-            raise Abort(f"force limit {self.supervisor.limits.force * 1e6:.1f} uN reached: "
-                        f"{first.value * 1e6:.2f} uN at t = {first.t:.4f} s")
+            raise Abort(
+                f"force limit {self.supervisor.limits.force * 1e6:.1f} uN reached: "
+                f"{first.value * 1e6:.2f} uN at t = {first.t:.4f} s"
+            )
         if first.type == "fault":
             raise Abort(f"sensor fault (non-finite sample) at t = {first.t:.4f} s")
         return Outcome(first.type, first.detector)
@@ -245,8 +257,9 @@ class Executor:
             self.max_force = max(self.max_force, float(np.max(np.abs(finite - self.tare_offset))))
         self.recorder.append(self.channels_of(blk), float(blk.t[-1]))
         for fr in blk.frames:
-            self.recorder.append_frames([fr.t], [fr.vertices_m], [fr.pose_estimate],
-                                        float(blk.t[-1]))
+            self.recorder.append_frames(
+                [fr.t], [fr.vertices_m], [fr.pose_estimate], float(blk.t[-1])
+            )
         if self.pacer is not None:
             self.pacer.wait_until(float(blk.t[-1]))
         if self.on_block is not None:
@@ -255,8 +268,7 @@ class Executor:
     @staticmethod
     def channels_of(blk: Any) -> dict[str, np.ndarray]:
         out = {"t": blk.t, "force": blk.force, "stage": blk.stage}
-        for name in ("force_true", "stage_actual", "pose_true", "contact", "obstacle",
-                     "slipping"):
+        for name in ("force_true", "stage_actual", "pose_true", "contact", "obstacle", "slipping"):
             value = getattr(blk, name)
             if value is not None:
                 out[name] = value
@@ -274,8 +286,15 @@ def build_detectors(specs: dict[str, Any]) -> dict[str, ThresholdDetector]:
     out: dict[str, ThresholdDetector] = {}
     for name, spec in specs.items():
         if spec.kind != "threshold":
-            raise ConfigError(Issue("<experiment>", 1, 1, f"detectors.{name}.kind",
-                                    f"unknown detector kind {spec.kind!r}"))
+            raise ConfigError(
+                Issue(
+                    "<experiment>",
+                    1,
+                    1,
+                    f"detectors.{name}.kind",
+                    f"unknown detector kind {spec.kind!r}",
+                )
+            )
         out[name] = ThresholdDetector(name, spec.event, spec.threshold)
     return out
 

@@ -27,8 +27,10 @@ class Supervisor:
 
     def check_target(self, target: tuple[float, float]) -> None:
         """Raise :class:`SafetyViolation` if ``target`` (m) lies outside the travel box."""
-        for axis, value, (lo, hi) in (("x", target[0], self.limits.x),
-                                      ("y", target[1], self.limits.y)):
+        for axis, value, (lo, hi) in (
+            ("x", target[0], self.limits.x),
+            ("y", target[1], self.limits.y),
+        ):
             if not lo <= value <= hi:
                 raise SafetyViolation(
                     f"travel limit: {axis} target {value * 1e6:.1f} um is outside "

@@ -88,18 +88,34 @@ def run_experiment(
     block = max(1, round(profile.block * rig.sample_rate_Hz))
     wall0 = time.perf_counter()
     n_vertices = len(experiment.workpiece.shape.vertices())
-    recorder = Recorder(run_dir, channels, frame_vertices=n_vertices,
-                        sample_rate_Hz=rig.sample_rate_Hz, deterministic=True)
+    recorder = Recorder(
+        run_dir,
+        channels,
+        frame_vertices=n_vertices,
+        sample_rate_Hz=rig.sample_rate_Hz,
+        deterministic=True,
+    )
     with recorder:
         recorder.write_resolved(_dump(experiment) | {"seed": seed}, _dump(profile))
         pacer = WallPacer() if profile.pacing == "wall" else None
-        ex = Executor(rig, recorder, supervisor, detectors, experiment.workpiece, block,
-                      resolve_macro, on_block=on_block, pacer=pacer)
+        ex = Executor(
+            rig,
+            recorder,
+            supervisor,
+            detectors,
+            experiment.workpiece,
+            block,
+            resolve_macro,
+            on_block=on_block,
+            pacer=pacer,
+        )
         reason = ""
         try:
             status = ex.run_machine(_machine(experiment, resolve_macro), "run")
-            reason = {"succeeded": "reached the end of the run",
-                      "failed": "the run's state machine ended in failed"}.get(status, status)
+            reason = {
+                "succeeded": "reached the end of the run",
+                "failed": "the run's state machine ended in failed",
+            }.get(status, status)
             if status == "failed" and ex.failure_detail:
                 reason = ex.failure_detail
         except Abort as exc:
@@ -111,12 +127,33 @@ def run_experiment(
         except BaseException as exc:
             # stop, keep the record readable, say why, and let the caller see the error
             rig.stop()
-            recorder.finish(_summary(experiment, profile, rig, ex, "aborted",
-                                     f"internal error: {type(exc).__name__}: {exc}", seed,
-                                     time.perf_counter() - wall0, limits, recorder))
+            recorder.finish(
+                _summary(
+                    experiment,
+                    profile,
+                    rig,
+                    ex,
+                    "aborted",
+                    f"internal error: {type(exc).__name__}: {exc}",
+                    seed,
+                    time.perf_counter() - wall0,
+                    limits,
+                    recorder,
+                )
+            )
             raise
-        summary = _summary(experiment, profile, rig, ex, status, reason, seed,
-                           time.perf_counter() - wall0, limits, recorder)
+        summary = _summary(
+            experiment,
+            profile,
+            rig,
+            ex,
+            status,
+            reason,
+            seed,
+            time.perf_counter() - wall0,
+            limits,
+            recorder,
+        )
         recorder.finish(summary)
     return RunResult(run_dir, summary)
 
@@ -128,23 +165,48 @@ def _machine(experiment: Any, resolve_macro: Callable[[str], Any]) -> Any:
     return run
 
 
-def _summary(experiment: Any, profile: Any, rig: Any, ex: Executor, status: str,
-             reason: str, seed: int, wall: float, limits: Limits,
-             recorder: Recorder) -> Summary:
+def _summary(
+    experiment: Any,
+    profile: Any,
+    rig: Any,
+    ex: Executor,
+    status: str,
+    reason: str,
+    seed: int,
+    wall: float,
+    limits: Limits,
+    recorder: Recorder,
+) -> Summary:
     pose = rig.true_pose() if rig.kind == "simulated" else rig.estimated_pose()
-    final = {"x_um": float(pose[0]) * 1e6, "y_um": float(pose[1]) * 1e6,
-             "theta_deg": math.degrees(float(pose[2]))}
+    final = {
+        "x_um": float(pose[0]) * 1e6,
+        "y_um": float(pose[1]) * 1e6,
+        "theta_deg": math.degrees(float(pose[2])),
+    }
     goal = error = None
     if experiment.goal is not None:
         g = experiment.goal
         goal = {"x_um": g.x * 1e6, "y_um": g.y * 1e6, "theta_deg": math.degrees(g.theta)}
         dtheta = (pose[2] - g.theta + math.pi) % (2 * math.pi) - math.pi
-        error = {"position_um": math.hypot(pose[0] - g.x, pose[1] - g.y) * 1e6,
-                 "angle_deg": abs(math.degrees(dtheta))}
+        error = {
+            "position_um": math.hypot(pose[0] - g.x, pose[1] - g.y) * 1e6,
+            "angle_deg": abs(math.degrees(dtheta)),
+        }
     return Summary(
-        status=status, reason=reason, seed=seed, virtual_time_s=rig.time, wall_time_s=wall,
-        final_pose=final, goal=goal, error=error, max_force_uN=ex.max_force * 1e6,
-        force_limit_uN=limits.force * 1e6, events=dict(sorted(ex.event_counts.items())),
-        experiment=experiment.name, profile=profile.name, samples=recorder.samples,
-        frames=recorder.frames, micropush_version=__version__,
+        status=status,
+        reason=reason,
+        seed=seed,
+        virtual_time_s=rig.time,
+        wall_time_s=wall,
+        final_pose=final,
+        goal=goal,
+        error=error,
+        max_force_uN=ex.max_force * 1e6,
+        force_limit_uN=limits.force * 1e6,
+        events=dict(sorted(ex.event_counts.items())),
+        experiment=experiment.name,
+        profile=profile.name,
+        samples=recorder.samples,
+        frames=recorder.frames,
+        micropush_version=__version__,
     )

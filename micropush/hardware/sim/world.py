@@ -60,15 +60,23 @@ def _supports(spec: Any, vertices: FloatArray) -> Supports:
         pts = [(p.x, p.y) for p in spec.points]
         weights = [p.weight for p in spec.points]
     return make_supports(
-        vertices, model=spec.model, count=spec.count, concentration=spec.concentration,
-        seed=spec.seed, points=pts, weights=weights,
+        vertices,
+        model=spec.model,
+        count=spec.count,
+        concentration=spec.concentration,
+        seed=spec.seed,
+        points=pts,
+        weights=weights,
     )
 
 
 def _friction(spec: Any) -> FrictionParams:
     return FrictionParams(
-        kinetic=spec.kinetic, static_ratio=spec.static_ratio, ageing=spec.ageing,
-        ageing_time_s=spec.ageing_time, adhesion_N=spec.adhesion,
+        kinetic=spec.kinetic,
+        static_ratio=spec.static_ratio,
+        ageing=spec.ageing,
+        ageing_time_s=spec.ageing_time,
+        adhesion_N=spec.adhesion,
     )
 
 
@@ -79,23 +87,30 @@ def world_params(profile: Any, experiment: Any) -> WorldParams:
     v = wp.shape.vertices()
     bodies = [
         BodyParams(
-            vertices=v, supports=_supports(scene.supports, v), weight_N=wp.weight,
+            vertices=v,
+            supports=_supports(scene.supports, v),
+            weight_N=wp.weight,
             pose=(scene.pose.x, scene.pose.y, scene.pose.theta),
-            friction=_friction(scene.friction), initial_rest_s=scene.initial_dwell,
+            friction=_friction(scene.friction),
+            initial_rest_s=scene.initial_dwell,
         )
     ]
     walls = []
     for obj in scene.objects:
         if obj.kind == "wall":
-            walls.append(WallParams(point=tuple(obj.point), normal=tuple(obj.normal),
-                                    friction=obj.friction))
+            walls.append(
+                WallParams(point=tuple(obj.point), normal=tuple(obj.normal), friction=obj.friction)
+            )
         else:
             ov = obj.shape.vertices()
             bodies.append(
                 BodyParams(
-                    vertices=ov, supports=_supports(obj.supports, ov), weight_N=obj.weight,
+                    vertices=ov,
+                    supports=_supports(obj.supports, ov),
+                    weight_N=obj.weight,
                     pose=(obj.pose.x, obj.pose.y, obj.pose.theta),
-                    friction=_friction(obj.friction), initial_rest_s=scene.initial_dwell,
+                    friction=_friction(obj.friction),
+                    initial_rest_s=scene.initial_dwell,
                 )
             )
     f = scene.field
@@ -104,13 +119,19 @@ def world_params(profile: Any, experiment: Any) -> WorldParams:
         bodies=tuple(bodies),
         walls=tuple(walls),
         pusher=PusherParams(
-            axial_stiffness=pu.stiffness, lateral_stiffness=pu.lateral_stiffness,
-            tip_friction=pu.tip_friction, damping_ratio=pu.slip_damping,
+            axial_stiffness=pu.stiffness,
+            lateral_stiffness=pu.lateral_stiffness,
+            tip_friction=pu.tip_friction,
+            damping_ratio=pu.slip_damping,
         ),
         field=FieldParams(
-            variation=f.variation, correlation_length_m=f.correlation_length,
-            drift_time_s=f.drift_time, modes=f.modes, roughness_variation=f.roughness,
-            roughness_length_m=f.roughness_length, jump_rate_Hz=f.jump_rate,
+            variation=f.variation,
+            correlation_length_m=f.correlation_length,
+            drift_time_s=f.drift_time,
+            modes=f.modes,
+            roughness_variation=f.roughness,
+            roughness_length_m=f.roughness_length,
+            jump_rate_Hz=f.jump_rate,
             jump_size=f.jump_size,
         ),
         dt_s=1.0 / profile.sample_rate,
@@ -123,8 +144,10 @@ def world_params(profile: Any, experiment: Any) -> WorldParams:
 
 def _axis(spec: Any) -> StageAxisParams:
     return StageAxisParams(
-        resolution_m=spec.resolution, backlash_m=spec.backlash,
-        max_speed_m_per_s=spec.max_speed, travel_m=tuple(spec.travel),
+        resolution_m=spec.resolution,
+        backlash_m=spec.backlash,
+        max_speed_m_per_s=spec.max_speed,
+        travel_m=tuple(spec.travel),
     )
 
 
@@ -143,21 +166,30 @@ class SimulatedRig:
         s = profile.sensor
         self.sensor = ForceSensor(
             ForceSensorParams(
-                sensitivity_V_per_N=s.sensitivity, noise_rms_N=s.noise_rms,
-                bandwidth_Hz=s.bandwidth, adc_bits=s.adc_bits, adc_range_V=s.adc_range,
-                offset_N=s.offset, offset_drift_N_per_sqrt_s=s.offset_drift,
+                sensitivity_V_per_N=s.sensitivity,
+                noise_rms_N=s.noise_rms,
+                bandwidth_Hz=s.bandwidth,
+                adc_bits=s.adc_bits,
+                adc_range_V=s.adc_range,
+                offset_N=s.offset,
+                offset_drift_N_per_sqrt_s=s.offset_drift,
                 sample_rate_Hz=self.sample_rate_Hz,
             ),
             np.random.default_rng(sensor_seq),
         )
         c = profile.camera
         self.camera = Camera(
-            CameraParams(frame_rate_Hz=c.frame_rate, pixel_size_m=c.pixel_size,
-                         pixel_noise_px=c.pixel_noise, sample_rate_Hz=self.sample_rate_Hz),
+            CameraParams(
+                frame_rate_Hz=c.frame_rate,
+                pixel_size_m=c.pixel_size,
+                pixel_noise_px=c.pixel_noise,
+                sample_rate_Hz=self.sample_rate_Hz,
+            ),
             np.random.default_rng(camera_seq),
         )
-        self.stage = XYStage(_axis(profile.stages.x), _axis(profile.stages.y),
-                             tuple(self.params.pusher_start))
+        self.stage = XYStage(
+            _axis(profile.stages.x), _axis(profile.stages.y), tuple(self.params.pusher_start)
+        )
         self.clock = VirtualClock(self.sample_rate_Hz)
         self._vertices = [b.vertices for b in self.params.bodies]
 
@@ -202,8 +234,9 @@ class SimulatedRig:
         frames = []
         for k in self.camera.due(t0, n):
             pose = pb.poses[k, 0]
-            frames.append(self.camera.observe(t0 + (k + 1) * self.dt,
-                                              to_world(self._vertices[0], pose)))
+            frames.append(
+                self.camera.observe(t0 + (k + 1) * self.dt, to_world(self._vertices[0], pose))
+            )
         self.clock.advance(n)
         return RigBlock(
             t=t0 + self.dt * np.arange(1, n + 1),
@@ -219,8 +252,13 @@ class SimulatedRig:
         )
 
     def snapshot(self) -> tuple[object, ...]:
-        return (self.samples, self.stage.snapshot(), self.world.snapshot(),
-                self.sensor.snapshot(), self.camera.snapshot())
+        return (
+            self.samples,
+            self.stage.snapshot(),
+            self.world.snapshot(),
+            self.sensor.snapshot(),
+            self.camera.snapshot(),
+        )
 
     def restore(self, snap: tuple[object, ...]) -> None:
         samples, st, wo, se, ca = snap
