@@ -343,7 +343,7 @@ def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, v_stick):
 @njit(cache=True)
 def step_block(
     base,
-    t0,
+    s0,
     body_f,
     body_i,
     body_p,
@@ -376,7 +376,8 @@ def step_block(
     out_touch,
     out_slip,
 ):
-    """Advance the world by base.shape[0] samples; base[k] is the pusher base at sample k."""
+    """Advance the world by base.shape[0] samples; base[k] is the pusher base at sample
+    s0 + k (s0: samples already stepped, so time is exact whatever the block sizes)."""
     n = base.shape[0]
     nb = body_f.shape[0]
     ns = sup_i.shape[0]
@@ -398,7 +399,7 @@ def step_block(
     qtmp = np.zeros(3)
     h = dt / nsub
     for k in range(n):
-        t = t0 + (k + 1) * dt
+        t = (s0 + k + 1) * dt
         refresh = counters[0] % field_every == 0
         broad = counters[0] % (8 * field_every) == 0
         while counters[1] < jt.shape[0] and jt[counters[1]] <= t:

@@ -283,7 +283,7 @@ class PushingWorld:
         out_slip = np.empty(n, dtype=np.int8)
         step_block(
             b,
-            self.samples * self.params.dt_s,
+            self.samples,
             self.body_f,
             self.body_i,
             self.body_p,

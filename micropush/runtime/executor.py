@@ -26,6 +26,7 @@ from micropush.runtime.safety import Supervisor
 from micropush.signals.events import Event
 from micropush.signals.threshold import ThresholdDetector
 
+APPROACH_TARE_S = 0.02  # tare before positioning and again at the standoff
 EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 
 
@@ -70,7 +71,9 @@ class Executor:
         self.on_block = on_block
         self.pacer = pacer
         self.tare_offset = 0.0
-        self.max_force = 0.0
+        self._tared = False
+        self._max_raw = 0.0
+        self._max_tared = 0.0
         self.event_counts: Counter[str] = Counter()
         self.state_path = ""
         self.machine_path = ""
@@ -99,7 +102,9 @@ class Executor:
                         current,
                         "failed",
                         outcome.event,
-                        f"no transition for {outcome.event!r} in state {current!r}",
+                        f"{outcome.detail} (no transition for {outcome.event!r})"
+                        if outcome.detail
+                        else f"no transition for {outcome.event!r} in state {current!r}",
                     )
                     return "failed"
                 self._transition(current, fsm.fire(outcome.event), outcome.event, outcome.detail)
@@ -114,12 +119,12 @@ class Executor:
             result = self.run_machine(macro.bind(dict(spec.with_)), spec.use)
             if result == "aborted":
                 raise Abort(f"macro {spec.use!r} aborted")
-            return Outcome(result)
+            return Outcome(result, self.failure_detail if result == "failed" else "")
         return self.handlers[spec.action.kind](spec.action)
 
     def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
         if dst == "failed":
-            self.failure_detail = f"{src}: {detail or event}"
+            self.failure_detail = f"{self.machine_path}.{src}: {detail or event}"
         self.recorder.transition(
             {
                 "t": self.rig.time,
@@ -133,15 +138,20 @@ class Executor:
 
     # ------------------------------------------------------------------ actions
     def _tare(self, action: Any) -> Outcome:
-        n = max(1, round(action.duration * self.rig.sample_rate_Hz))
+        self._tare_for(action.duration)
+        return Outcome("done")
+
+    def _tare_for(self, duration: float) -> None:
+        """Average the force at rest for ``duration`` s and take it as the zero."""
+        n = max(1, round(duration * self.rig.sample_rate_Hz))
         forces = []
         while n > 0:
             blk = self._step(min(n, self.block))
             forces.append(blk.force)
             n -= len(blk)
         self.tare_offset = float(np.mean(np.concatenate(forces)))
+        self._tared = True
         self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, self.rig.samples - 1))
-        return Outcome("done")
 
     def _wait(self, action: Any) -> Outcome:
         n = round(action.duration * self.rig.sample_rate_Hz)
@@ -156,6 +166,8 @@ class Executor:
         return self.guarded_move((action.x, action.y), action.speed, {"contact"})
 
     def _approach(self, action: Any) -> Outcome:
+        """Go to ``standoff`` in front of the nominal edge point, tare, and advance along
+        the edge's inward normal by at most ``max_distance`` until an ``until`` event."""
         wp = self.workpiece
         v = wp.shape.vertices()
         pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
@@ -163,12 +175,14 @@ class Executor:
         point = edge_point(v, pose, edge, action.offset)
         normal = outward_normals(v)[edge] @ rotation(pose[2]).T
         start = point + action.standoff * normal
+        self._tare_for(APPROACH_TARE_S)
         out = self.guarded_move(tuple(start), max(action.speed, 1e-3), {"contact"})
         if out.event != "done":
             return Outcome(
                 "failed", f"touched something ({out.event}) on the way to the approach start"
             )
-        target = start - (action.standoff + action.max_distance) * normal
+        self._tare_for(APPROACH_TARE_S)
+        target = start - action.max_distance * normal
         travel = self.guarded_move(tuple(target), action.speed, set(action.until))
         if travel.event == "done":
             return Outcome("distance", "no contact within max_distance")
@@ -193,10 +207,12 @@ class Executor:
             raise Abort(str(exc)) from exc
         x, y = self.rig.position()
         distance = math.hypot(target[0] - x, target[1] - y)
-        timeout = self.rig.time + 2.0 * distance / speed + 1.0
-        self.rig.move(target, speed)
+        duration = self.rig.move(target, speed)
+        timeout = self.rig.time + 2.0 * duration + 1.0
         while True:
-            out = self._guarded_block(self.block, until)
+            arrival = self.rig.samples_to_target()
+            n = self.block if arrival is None else min(self.block, arrival)
+            out = self._guarded_block(n, until)
             if isinstance(out, Outcome):
                 return out
             if not self.rig.is_moving():
@@ -251,10 +267,19 @@ class Executor:
         self._record(blk)
         return blk
 
+    @property
+    def max_force(self) -> float:
+        """Largest |force| (N) seen: tared, counted from the first tare on, if there was one."""
+        return self._max_tared if self._tared else self._max_raw
+
     def _record(self, blk: Any) -> None:
         finite = blk.force[np.isfinite(blk.force)]
         if len(finite):
-            self.max_force = max(self.max_force, float(np.max(np.abs(finite - self.tare_offset))))
+            peak = float(np.max(np.abs(finite - self.tare_offset)))
+            if self._tared:
+                self._max_tared = max(self._max_tared, peak)
+            else:
+                self._max_raw = max(self._max_raw, peak)
         self.recorder.append(self.channels_of(blk), float(blk.t[-1]))
         for fr in blk.frames:
             self.recorder.append_frames(

@@ -37,7 +37,11 @@ class ThresholdDetector:
         self.armed = True
 
     def process(self, t: ArrayLike, force: ArrayLike) -> Event | None:
-        """First event in the block (times t in s, forces in N), updating the state."""
+        """First event in the block (times t in s, forces in N).
+
+        The state afterwards is that at the event's sample: to stream on, pass the
+        samples after it next (the runtime stops there anyway).
+        """
         f = np.abs(np.asarray(force, dtype=float))
         tt = np.asarray(t, dtype=float)
         start = 0
@@ -52,7 +56,4 @@ class ThresholdDetector:
             return None
         k = start + int(hits[0])
         self.armed = False
-        tail = f[k:]
-        if np.any(tail < self.threshold * self.rearm):
-            self.armed = True
         return Event(self.event, float(tt[k]), self.name, float(f[k]), k)

@@ -28,7 +28,7 @@ def detect(
     events: list[Event] = []
     start = 0
     for size in sizes:
-        block_t, block_f = t[start:start + size], force[start:start + size]
+        block_t, block_f = t[start : start + size], force[start : start + size]
         offset = 0
         while offset < size:
             ev = detector.process(block_t[offset:], block_f[offset:])

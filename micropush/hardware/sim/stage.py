@@ -24,6 +24,7 @@ The play operator is a sequential recurrence, so it runs in a small numba kernel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -359,6 +360,28 @@ class XYStage:
         self._k = 0
         self._elapsed_base = 0.0
         self._dt = 0.0
+
+    def samples_to_target(self, dt: float) -> int | None:
+        """Samples of ``dt`` s until the move under way arrives (``None`` if not moving).
+
+        Uses the same arithmetic as :meth:`step`, so stepping exactly this many samples
+        ends the move on its last one.
+        """
+        if not self._moving:
+            return None
+        base = self._elapsed_base + self._k * self._dt if dt != self._dt else self._elapsed_base
+        k0 = 0 if dt != self._dt else self._k
+        j = max(1, math.ceil((self._distance / self._speed - base) / dt - k0 - 1e-9))
+        while j > 1 and self._speed * (base + (k0 + j - 1) * dt) >= self._distance:
+            j -= 1
+        while self._speed * (base + (k0 + j) * dt) < self._distance:
+            j += 1
+        return j
+
+    @property
+    def move_duration_s(self) -> float:
+        """Duration (s) of the current move at its (clipped) speed; 0 when idle."""
+        return self._distance / self._speed if self._moving else 0.0
 
     def stop(self) -> None:
         """Halt: from the next sample on, the commanded position stays where it is now."""

@@ -203,9 +203,16 @@ class SimulatedRig:
         """Virtual time (s) at the end of the last sample."""
         return self.clock.now()
 
-    def move(self, target_xy: tuple[float, float], speed: float) -> None:
-        """Start a straight move of the pusher base to target_xy (m) at speed (m/s)."""
+    def move(self, target_xy: tuple[float, float], speed: float) -> float:
+        """Start a straight move of the pusher base to target_xy (m) at speed (m/s).
+
+        Returns the move's duration (s) at the speed the stages can actually do."""
         self.stage.move(target_xy, speed)
+        return self.stage.move_duration_s
+
+    def samples_to_target(self) -> int | None:
+        """Samples until the move under way arrives (None when not moving)."""
+        return self.stage.samples_to_target(self.dt)
 
     def stop(self) -> None:
         """Halt the stages at the next sample."""
@@ -228,6 +235,7 @@ class SimulatedRig:
     def step(self, n: int) -> RigBlock:
         """Advance n samples: stages, then mechanics, then sensor and camera."""
         t0 = self.time
+        s0 = self.samples
         st = self.stage.step(n, self.dt)
         pb = self.world.step(st.actual)
         sensed = self.sensor.read(pb.force[:, 1])
@@ -239,7 +247,7 @@ class SimulatedRig:
             )
         self.clock.advance(n)
         return RigBlock(
-            t=t0 + self.dt * np.arange(1, n + 1),
+            t=(s0 + np.arange(1, n + 1)) * self.dt,
             force=sensed.force_N,
             stage=st.reported,
             force_true=pb.force[:, 1].copy(),

@@ -1,0 +1,38 @@
+"""Tests of ``micropush bench sim``: it runs and ends with a JSON line of figures."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from micropush.cli import main
+
+
+def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
+    status = main(["bench", "sim", "--json", "--runs", "1", "--duration", "0.5"])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    lines = [line for line in out.splitlines() if line.strip()]
+    figures = json.loads(lines[-1])
+    assert isinstance(figures, dict)
+    factor = figures["realtime_factor"]
+    assert isinstance(factor, float) and factor > 0
+    assert figures["virtual_s"] == pytest.approx(0.5)
+    assert figures["runs"] == 1
+    # The human-readable lines above say the same.
+    assert any(line.startswith("realtime_factor:") for line in lines[:-1])
+
+
+def test_bench_sim_without_json_prints_no_json(capsys: pytest.CaptureFixture[str]) -> None:
+    status = main(["bench", "sim", "--runs", "1", "--duration", "0.2"])
+    out, _ = capsys.readouterr()
+    assert status == 0
+    last = out.strip().splitlines()[-1]
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(last)
+
+
+def test_bench_unknown_target_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "nosuch"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
