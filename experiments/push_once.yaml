@@ -27,7 +27,7 @@ scene:
   supports:
     model: asperities
     count: 12
-    concentration: 3.0
+    concentration: 4.0
     seed: 7
   friction:
     kinetic: 0.35

@@ -19,12 +19,15 @@ pacing: virtual
 
 # Piezoresistive AFM cantilever: 8 N/m along its sensitive direction (pushing paper,
 # sec. 2). The lateral stiffness is a modelling choice (a 150 x 50 x 3 um beam is far
-# stiffer sideways); tip friction mu_c from the range 0.5-2.5 of the design; the
-# slip damping is a modelling choice for the tip's release after a slip.
+# stiffer sideways; torsion of the beam makes the tip softer). Tip friction mu_c 0.25 is
+# the silicon tip on a silicon part of the COF-estimation paper (sec. II); the pushing
+# paper bounds mu_c by 0.5-2.5 from its orienting pushes, and an experiment may set it
+# there. With 0.25 the default part needs 0.57 of the central force 0.2 mm off centre
+# (paper: about half). The slip damping is a modelling choice for the part's release.
 pusher:
   stiffness: "8 N/m"
   lateral_stiffness: "80 N/m"
-  tip_friction: 0.5
+  tip_friction: 0.25
   slip_damping: 0.15
 
 # Strain-gauge amplifier chain: 0.27 V/uN, RMS noise below 0.1 uN, 2 kHz bandwidth

@@ -11,7 +11,7 @@ contact loss all follow from that.
 
 Array layouts (nb bodies, ns supports, nv vertices, nw walls):
     body_f[nb, 10]: x, y, theta, vx, vy, omega, age (s stuck), spare x3
-    body_i[nb, 2]:  slipping flag, spare
+    body_i[nb, 2]:  slipping flag, touching another part or a wall (last sample)
     body_p[nb, 6]:  mass, inertia, L (char. length), damping c, static_ratio0, ageing
     sup_i[ns]: body of each support (body b owns sstart[b] .. sstart[b] + scount[b]);
     sup_f[ns, 4]: px, py (object frame), load (N), mu_k
@@ -23,8 +23,8 @@ Array layouts (nb bodies, ns supports, nv vertices, nw walls):
     half); jm[ns] jump factors; fbroad[ns] the broad part's last value;
     ak[ns] current kinetic friction magnitudes (N); qwarm[nb, 3] scaled warm starts
     jumps: jt[J] times, js[J] support, jf[J] factor; counters[2]: sample count, jump ptr
-    par[12]: dt, kx, ky, mu_c, k_obj, mu_obj, field_every, nsub, ageing_time, v_reg,
-             field_norm, v_stick (speed below which a decelerating body sticks)
+    par[13]: dt, kx, ky, mu_c, k_obj, mu_obj, field_every, nsub (tip only), ageing_time,
+             v_reg, field_norm, v_stick (unused), nsub_touch (parts touching each other)
 """
 
 from __future__ import annotations
@@ -196,6 +196,101 @@ def _tip_force(body_f, verts, vstart, vcount, tip_f, tip_i, bx, by, par):
 
 
 @njit(cache=True, inline="always")
+def _vertex_world(body_f, verts, b, k):
+    c = math.cos(body_f[b, 2])
+    s = math.sin(body_f[b, 2])
+    return (
+        body_f[b, 0] + c * verts[k, 0] - s * verts[k, 1],
+        body_f[b, 1] + s * verts[k, 0] + c * verts[k, 1],
+    )
+
+
+@njit(cache=True, inline="always")
+def _extent(body_f, verts, vstart, vcount, b, nx, ny):
+    lo = math.inf
+    hi = -math.inf
+    for k in range(vstart[b], vstart[b] + vcount[b]):
+        px, py = _vertex_world(body_f, verts, b, k)
+        d = px * nx + py * ny
+        lo = min(lo, d)
+        hi = max(hi, d)
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _press(body_f, w, touch, src, dst, px, py, nx, ny, depth, k_obj, mu_obj, v_reg):
+    """Vertex (px, py) of ``src`` pressed ``depth`` into ``dst``; n points out of dst."""
+    fn = k_obj * depth
+    vsx = body_f[src, 3] - body_f[src, 5] * (py - body_f[src, 1])
+    vsy = body_f[src, 4] + body_f[src, 5] * (px - body_f[src, 0])
+    vdx = body_f[dst, 3] - body_f[dst, 5] * (py - body_f[dst, 1])
+    vdy = body_f[dst, 4] + body_f[dst, 5] * (px - body_f[dst, 0])
+    vt = (vsx - vdx) * -ny + (vsy - vdy) * nx
+    ft = -mu_obj * fn * math.tanh(vt / v_reg)
+    fx = fn * nx - ft * ny
+    fy = fn * ny + ft * nx
+    _add_wrench(w, src, body_f, px, py, fx, fy)
+    _add_wrench(w, dst, body_f, px, py, -fx, -fy)
+    touch[src] = 1
+    touch[dst] = 1
+
+
+@njit(cache=True, inline="always")
+def _pair_contact(body_f, verts, vstart, vcount, b, m, k_obj, mu_obj, v_reg, w, touch):
+    """Compliant contact of two convex bodies along their axis of least overlap.
+
+    The separating-axis test over both polygons' edge normals finds whether they
+    overlap and, if so, the direction that separates them with the least motion; each
+    vertex of one body inside the other is pushed out along that axis by a spring.
+    """
+    best = math.inf
+    bnx = 0.0
+    bny = 0.0
+    for body in (b, m):
+        c = math.cos(body_f[body, 2])
+        sn = math.sin(body_f[body, 2])
+        v0 = vstart[body]
+        vn = vcount[body]
+        for e in range(vn):
+            ex = verts[v0 + (e + 1) % vn, 0] - verts[v0 + e, 0]
+            ey = verts[v0 + (e + 1) % vn, 1] - verts[v0 + e, 1]
+            ln = math.sqrt(ex * ex + ey * ey)
+            nx = (c * ey + sn * ex) / ln
+            ny = (sn * ey - c * ex) / ln
+            lo_b, hi_b = _extent(body_f, verts, vstart, vcount, b, nx, ny)
+            lo_m, hi_m = _extent(body_f, verts, vstart, vcount, m, nx, ny)
+            overlap = min(hi_b, hi_m) - max(lo_b, lo_m)
+            if overlap <= 0.0:
+                return
+            if overlap < best:
+                best = overlap
+                bnx = nx
+                bny = ny
+    # orient the axis from m towards b
+    if (body_f[b, 0] - body_f[m, 0]) * bnx + (body_f[b, 1] - body_f[m, 1]) * bny < 0.0:
+        bnx = -bnx
+        bny = -bny
+    lo_b, hi_b = _extent(body_f, verts, vstart, vcount, b, bnx, bny)
+    lo_m, hi_m = _extent(body_f, verts, vstart, vcount, m, bnx, bny)
+    for k in range(vstart[b], vstart[b] + vcount[b]):
+        px, py = _vertex_world(body_f, verts, b, k)
+        lx, ly = _to_body(body_f, m, px, py)
+        inside, _ = _inside_depth(verts, vstart[m], vcount[m], lx, ly)
+        if inside > 0.0:
+            depth = hi_m - (px * bnx + py * bny)
+            if depth > 0.0:
+                _press(body_f, w, touch, b, m, px, py, bnx, bny, depth, k_obj, mu_obj, v_reg)
+    for k in range(vstart[m], vstart[m] + vcount[m]):
+        px, py = _vertex_world(body_f, verts, m, k)
+        lx, ly = _to_body(body_f, b, px, py)
+        inside, _ = _inside_depth(verts, vstart[b], vcount[b], lx, ly)
+        if inside > 0.0:
+            depth = (px * bnx + py * bny) - lo_b
+            if depth > 0.0:
+                _press(body_f, w, touch, m, b, px, py, -bnx, -bny, depth, k_obj, mu_obj, v_reg)
+
+
+@njit(cache=True, inline="always")
 def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w, touch):
     """Total contact wrench on every body (into w) and the tip force; touch[b] = obstacle."""
     nb = body_f.shape[0]
@@ -233,36 +328,9 @@ def _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w
                     ft = -walls[j, 4] * fn * math.tanh(vt / v_reg)
                     _add_wrench(w, b, body_f, px, py, fn * nx + ft * tx, fn * ny + ft * ty)
                     touch[b] = 1
-            for m in range(nb):
-                if m == b:
-                    continue
-                lx, ly = _to_body(body_f, m, px, py)
-                depth, e = _inside_depth(verts, vstart[m], vcount[m], lx, ly)
-                if depth <= 0.0:
-                    continue
-                a0 = vstart[m] + e
-                a1 = vstart[m] + (e + 1) % vcount[m]
-                ex = verts[a1, 0] - verts[a0, 0]
-                ey = verts[a1, 1] - verts[a0, 1]
-                ln = math.sqrt(ex * ex + ey * ey)
-                c = math.cos(body_f[m, 2])
-                sn = math.sin(body_f[m, 2])
-                onx = (c * ey - sn * -ex) / ln  # outward normal of m's edge, world
-                ony = (sn * ey + c * -ex) / ln
-                fn = k_obj * depth
-                # Coulomb friction on the relative sliding of the two bodies at p
-                vbx = body_f[b, 3] - body_f[b, 5] * (py - body_f[b, 1])
-                vby = body_f[b, 4] + body_f[b, 5] * (px - body_f[b, 0])
-                vmx = body_f[m, 3] - body_f[m, 5] * (py - body_f[m, 1])
-                vmy = body_f[m, 4] + body_f[m, 5] * (px - body_f[m, 0])
-                vt = (vbx - vmx) * -ony + (vby - vmy) * onx
-                ft = -mu_obj * fn * math.tanh(vt / v_reg)
-                fx_b = fn * onx - ft * ony
-                fy_b = fn * ony + ft * onx
-                _add_wrench(w, b, body_f, px, py, fx_b, fy_b)
-                _add_wrench(w, m, body_f, px, py, -fx_b, -fy_b)
-                touch[b] = 1
-                touch[m] = 1
+    for b in range(nb):
+        for m in range(b + 1, nb):
+            _pair_contact(body_f, verts, vstart, vcount, b, m, k_obj, mu_obj, v_reg, w, touch)
     return fx, fy
 
 
@@ -296,47 +364,142 @@ def _start_slip(body_f, body_p, b, q_scaled, v_start):
 
 
 @njit(cache=True, inline="always")
-def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, v_stick):
-    """One explicit step of a slipping body; returns False when it sticks again."""
-    vx = body_f[b, 3]
-    vy = body_f[b, 4]
-    om = body_f[b, 5]
+def _prox_objective(rx, ry, a, n, L, mass, it, sx, sy, sw, h, eps2, v0, v1, v2):
+    """1/2 |v - v*|_M^2 + h * sum a_i |v_i| in scaled units (see _slip_substep)."""
+    f = 0.5 * (mass * ((v0 - sx) ** 2 + (v1 - sy) ** 2) + it * (v2 - sw) ** 2)
+    for i in range(n):
+        ux = v0 - v2 * ry[i] / L
+        uy = v1 + v2 * rx[i] / L
+        f += h * a[i] * math.sqrt(ux * ux + uy * uy + eps2)
+    return f
+
+
+@njit(cache=True)
+def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, qtmp):
+    """One step of a slipping body, implicit in its support friction.
+
+    The contact wrench (wx, wy, wt) and damping act explicitly; Coulomb friction is the
+    proximal step of the friction power: the new velocity minimises
+    ``1/2 |v - v*|_M^2 + h * sum a_i |v_i|``, whose minimiser is exactly zero when the
+    supports can stop the body within the step (it sticks again). Unconditionally
+    stable, and no chatter at pivots. Returns False when the body sticks.
+    """
     mass = body_p[b, 0]
     inertia = body_p[b, 1]
-    rg2 = inertia / mass
+    L = body_p[b, 2]
     c = body_p[b, 3]
-    speed = math.sqrt(vx * vx + vy * vy + rg2 * om * om)
-    reg = (0.05 * speed) ** 2
-    fx = 0.0
-    fy = 0.0
-    ft = 0.0
+    rg2 = inertia / mass
+    # velocity without friction, in scaled units (omega~ = L omega, I~ = I / L^2)
+    sx = body_f[b, 3] + h * (wx - c * body_f[b, 3]) / mass
+    sy = body_f[b, 4] + h * (wy - c * body_f[b, 4]) / mass
+    sw = (body_f[b, 5] + h * (wt - c * rg2 * body_f[b, 5]) / inertia) * L
+    it = inertia / (L * L)
+    asum = 0.0
     for i in range(n):
-        ux = vx - om * ry[i]
-        uy = vy + om * rx[i]
-        s = math.sqrt(ux * ux + uy * uy + reg)
-        if s == 0.0:
-            continue
-        ux = a[i] * ux / s
-        uy = a[i] * uy / s
-        fx -= ux
-        fy -= uy
-        ft -= rx[i] * uy - ry[i] * ux
-    nvx = vx + h * (wx + fx - c * vx) / mass
-    nvy = vy + h * (wy + fy - c * vy) / mass
-    nom = om + h * (wt + ft - c * rg2 * om) / inertia
-    along = nvx * vx + nvy * vy + rg2 * nom * om
-    nspeed = math.sqrt(nvx * nvx + nvy * nvy + rg2 * nom * nom)
-    if along <= 0.0 or (nspeed < v_stick and nspeed < speed):
-        body_f[b, 3] = 0.0
-        body_f[b, 4] = 0.0
-        body_f[b, 5] = 0.0
-        return False
-    body_f[b, 3] = nvx
-    body_f[b, 4] = nvy
-    body_f[b, 5] = nom
-    body_f[b, 0] += h * nvx
-    body_f[b, 1] += h * nvy
-    body_f[b, 2] += h * nom
+        asum += a[i]
+    eps2 = (1e-9 * (abs(sx) + abs(sy) + abs(sw)) + 1e-30) ** 2
+    # warm start: the velocity before the step (friction changes it little per step)
+    v0 = body_f[b, 3]
+    v1 = body_f[b, 4]
+    v2 = body_f[b, 5] * L
+
+    f0 = _prox_objective(rx, ry, a, n, L, mass, it, sx, sy, sw, h, eps2, v0, v1, v2)
+    fscale = h * asum * (abs(sx) + abs(sy) + abs(sw)) + 1e-300
+    # from the previous step's velocity Newton is already in its quadratic region: one
+    # or two iterations reach the tolerance; a slip that has just started needs more
+    warm = v0 * v0 + v1 * v1 > 0.0
+    for _ in range(2 if warm else 8):
+        g0 = mass * (v0 - sx)
+        g1 = mass * (v1 - sy)
+        g2 = it * (v2 - sw)
+        h00 = mass
+        h11 = mass
+        h22 = it
+        h01 = 0.0
+        h02 = 0.0
+        h12 = 0.0
+        for i in range(n):
+            px = rx[i] / L
+            py = ry[i] / L
+            ux = v0 - v2 * py
+            uy = v1 + v2 * px
+            si = math.sqrt(ux * ux + uy * uy + eps2)
+            k = h * a[i]
+            ex = ux / si
+            ey = uy / si
+            g0 += k * ex
+            g1 += k * ey
+            g2 += k * (-py * ex + px * ey)
+            cxx = k * (1.0 - ex * ex) / si
+            cxy = -k * ex * ey / si
+            cyy = k * (1.0 - ey * ey) / si
+            # J = [[1, 0, -py], [0, 1, px]]
+            h00 += cxx
+            h01 += cxy
+            h11 += cyy
+            h02 += -py * cxx + px * cxy
+            h12 += -py * cxy + px * cyy
+            h22 += py * py * cxx - 2.0 * px * py * cxy + px * px * cyy
+        # solve H d = -g (3x3, symmetric positive definite)
+        m00 = h11 * h22 - h12 * h12
+        m01 = h02 * h12 - h01 * h22
+        m02 = h01 * h12 - h02 * h11
+        det = h00 * m00 + h01 * m01 + h02 * m02
+        m11 = h00 * h22 - h02 * h02
+        m12 = h01 * h02 - h00 * h12
+        m22 = h00 * h11 - h01 * h01
+        d0 = -(m00 * g0 + m01 * g1 + m02 * g2) / det
+        d1 = -(m01 * g0 + m11 * g1 + m12 * g2) / det
+        d2 = -(m02 * g0 + m12 * g1 + m22 * g2) / det
+        slope = g0 * d0 + g1 * d1 + g2 * d2
+        # Newton decrement: stop once the predicted gain is negligible
+        if -slope <= 1e-9 * fscale:
+            break
+        t = 1.0
+        for _ls in range(20):
+            f1 = _prox_objective(
+                rx,
+                ry,
+                a,
+                n,
+                L,
+                mass,
+                it,
+                sx,
+                sy,
+                sw,
+                h,
+                eps2,
+                v0 + t * d0,
+                v1 + t * d1,
+                v2 + t * d2,
+            )
+            if f1 <= f0 + 1e-4 * t * slope:
+                break
+            t *= 0.5
+        v0 += t * d0
+        v1 += t * d1
+        v2 += t * d2
+        f0 = f1
+    # near zero the smoothed problem cannot say "stop": decide it exactly, by whether
+    # the impulse that stops the body lies inside the kinetic limit surface
+    if mass * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2 * it / mass) < 1e-2 * h * asum:
+        qtmp[0] = v0
+        qtmp[1] = v1
+        qtmp[2] = v2
+        g = gauge(rx[:n], ry[:n], a[:n], L, mass * sx / h, mass * sy / h, it * sw * L / h, qtmp, 6)
+        if g <= 1.0:
+            body_f[b, 3] = 0.0
+            body_f[b, 4] = 0.0
+            body_f[b, 5] = 0.0
+            return False
+    om = v2 / L
+    body_f[b, 3] = v0
+    body_f[b, 4] = v1
+    body_f[b, 5] = om
+    body_f[b, 0] += h * v0
+    body_f[b, 1] += h * v1
+    body_f[b, 2] += h * om
     return True
 
 
@@ -384,6 +547,7 @@ def step_block(
     dt = par[0]
     field_every = int(par[6])
     nsub = int(par[7])
+    nsub_touch = int(par[12])
     ageing_time = par[8]
     field_norm = par[10]
     v_stick = par[11]
@@ -397,7 +561,6 @@ def step_block(
     sa = np.empty((nb, ns))
     mb = np.zeros(nb, np.int64)
     qtmp = np.zeros(3)
-    h = dt / nsub
     for k in range(n):
         t = (s0 + k + 1) * dt
         refresh = counters[0] % field_every == 0
@@ -425,8 +588,13 @@ def step_block(
                     mb[b] = _support_arrays(
                         body_f, sstart, scount, sup_f, ak, b, srx[b], sry[b], sa[b]
                     )
-            for j in range(nsub):
-                u = (j + 1.0) / nsub
+            ns_k = nsub
+            for b in range(nb):
+                if body_i[b, 1] == 1:
+                    ns_k = nsub_touch
+            h = dt / ns_k
+            for j in range(ns_k):
+                u = (j + 1.0) / ns_k
                 bx = b0x + u * (b1x - b0x)
                 by = b0y + u * (b1y - b0y)
                 _contacts(body_f, verts, vstart, vcount, walls, tip_f, tip_i, bx, by, par, w, touch)
@@ -446,7 +614,7 @@ def step_block(
                         w[b, 1],
                         w[b, 2],
                         h,
-                        v_stick,
+                        qtmp,
                     ):
                         still = True
                     else:
@@ -476,7 +644,7 @@ def step_block(
                 vy = qwarm[b, 1] + qwarm[b, 2] * rx[i] / L
                 d_warm += a[i] * math.sqrt(vx * vx + vy * vy)
             p_warm = w[b, 0] * qwarm[b, 0] + w[b, 1] * qwarm[b, 1] + w[b, 2] / L * qwarm[b, 2]
-            if d_warm > 0.0 and p_warm < 0.9 * d_warm and counters[0] % 16 != 0:
+            if d_warm > 0.0 and p_warm < 0.97 * d_warm and counters[0] % 16 != 0:
                 continue
             for c3 in range(3):
                 qtmp[c3] = qwarm[b, c3]
@@ -486,6 +654,8 @@ def step_block(
             if g >= 1.0:
                 body_i[b, 0] = 1
                 _start_slip(body_f, body_p, b, qtmp, 1e-3 * v_stick)
+        for b in range(nb):
+            body_i[b, 1] = touch[b]
         out_force[k, 0] = fx
         out_force[k, 1] = fy
         for b in range(nb):

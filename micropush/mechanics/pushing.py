@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from micropush.errors import MechanicsError
-from micropush.mechanics._pushing_kernel import step_block
+from micropush.mechanics._pushing_kernel import _update_friction, step_block
 from micropush.mechanics.geometry import FloatArray, as_ccw_about_centroid, is_convex
 from micropush.mechanics.supports import Supports
 
@@ -88,7 +88,7 @@ class PusherParams:
 
     axial_stiffness: float = 8.0
     lateral_stiffness: float = 80.0
-    tip_friction: float = 0.5
+    tip_friction: float = 0.25
     damping_ratio: float = 0.15
 
 
@@ -162,9 +162,6 @@ class PushingWorld:
         self.body_f = np.zeros((nb, 10))
         self.body_i = np.zeros((nb, 2), dtype=np.int64)
         self.body_p = np.zeros((nb, 6))
-        k_max = max(
-            params.pusher.axial_stiffness, params.pusher.lateral_stiffness, params.object_stiffness
-        )
         m_min = math.inf
         for b, body in enumerate(params.bodies):
             v = as_ccw_about_centroid(body.vertices)
@@ -215,8 +212,13 @@ class PushingWorld:
         self.fbroad = np.zeros(ns)
         self.qwarm = np.zeros((nb, 3))
         self.counters = np.zeros(2, dtype=np.int64)
-        period = 2 * math.pi * math.sqrt(m_min / k_max)
-        nsub = max(1, math.ceil(params.dt_s / (period / 12)))
+        # Sub-steps resolve the fastest contact oscillation while a part slips: the tip
+        # alone, or two parts pressed together at two vertices (half the mass each).
+        k_tip = max(params.pusher.axial_stiffness, params.pusher.lateral_stiffness)
+        period = 2 * math.pi * math.sqrt(m_min / k_tip)
+        nsub = max(1, math.ceil(params.dt_s / (period / 6)))
+        period_touch = 2 * math.pi * math.sqrt(m_min / max(k_tip, 4.0 * params.object_stiffness))
+        nsub_touch = max(nsub, math.ceil(params.dt_s / (period_touch / 6)))
         pu = params.pusher
         self.par = np.array(
             [
@@ -232,9 +234,25 @@ class PushingWorld:
                 1e-6,
                 self._field_norm,
                 5e-6,
+                nsub_touch,
             ]
         )
         self.samples = 0
+        _update_friction(
+            self.body_f,
+            self.sup_i,
+            self.sup_f,
+            self.fk,
+            self.fw,
+            self.fphi,
+            self.famp,
+            self.jm,
+            self.ak,
+            self.fbroad,
+            0.0,
+            self._field_norm,
+            True,
+        )
 
     def _build_field(self, fp: FieldParams, rng: np.random.Generator) -> None:
         m = max(1, fp.modes)

@@ -9,11 +9,13 @@ of the part, not of the day) and gives each a load share
     w_i  proportional to  h_i * exp(-concentration * (r_i / R)^2),
 
 with ``h_i`` a log-normal asperity height factor (sigma 0.3), ``r_i`` the distance from
-the centre of mass and ``R = sqrt(area) / 2``. With ``concentration = 3`` a 500 um
-square needs about half the force to be pushed 0.2 mm off centre that it needs at the
-centre (paper 001, section 3); four corner supports would give 0.82 and uniform
-pressure 0.65. ``corners`` puts equal loads on the polygon's vertices, ``uniform`` a
-regular grid of equal loads, ``points`` takes them as given.
+the centre of mass and ``R = sqrt(area) / 2``. With ``concentration = 4`` a 500 um
+square pushed by a frictionless point needs 0.43 of the central force 0.2 mm off centre
+(the compliant simulated pusher with tip friction 0.25 needs about 0.57; paper 001,
+section 3: about half); four equal corner supports would give 0.82 and uniform pressure
+0.65, too stiff against turning for a part pushed near its corner. ``corners`` puts
+equal loads on the polygon's vertices, ``uniform`` a regular grid of equal loads,
+``points`` takes them as given.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ def make_supports(
     vertices: ArrayLike,
     model: str = "asperities",
     count: int = 12,
-    concentration: float = 3.0,
+    concentration: float = 4.0,
     seed: int = 7,
     points: ArrayLike | None = None,
     weights: ArrayLike | None = None,

@@ -51,7 +51,7 @@ class PusherSpec(SpecModel):
 
     stiffness: PositiveStiffness = "8 N/m"
     lateral_stiffness: PositiveStiffness = "80 N/m"
-    tip_friction: Annotated[float, Field(ge=0)] = 0.5
+    tip_friction: Annotated[float, Field(ge=0)] = 0.25
     slip_damping: Annotated[float, Field(ge=0, le=1)] = 0.15
 
 

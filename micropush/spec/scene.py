@@ -47,7 +47,7 @@ class SupportsSpec(SpecModel):
 
     model: Literal["asperities", "corners", "uniform", "points"] = "asperities"
     count: Annotated[int, Field(ge=1)] = 12
-    concentration: Annotated[float, Field(ge=0)] = 3.0
+    concentration: Annotated[float, Field(ge=0)] = 4.0
     seed: int = 7
     points: list[SupportPointSpec] | None = None
 

@@ -215,19 +215,40 @@ def test_frictionless_tip_slides_off_the_corner() -> None:
 
 @pytest.mark.parametrize("mu_c", [0.5, 1.0])
 def test_tip_force_stays_in_its_friction_cone(mu_c: float) -> None:
-    alpha = math.radians(50)  # tan(alpha) > mu_c: the tip must slide at times
-    world = make_world(pusher=PusherParams(tip_friction=mu_c), start=(0.0, -H - 1e-6))
-    blk = world.step(line((0.0, -H - 1e-6),
-                          (300e-6 * math.sin(alpha), -H - 1e-6 + 300e-6 * math.cos(alpha))))
+    # Pushing nearly along the edge: the tip sticks while the part can follow inside the
+    # cone and slides along the edge when the force reaches the cone's edge.
+    alpha = math.radians(75)
+    pusher = PusherParams(tip_friction=mu_c)
+    world = make_world(pusher=pusher, start=(0.0, -H - 1e-6))
+    base = line((0.0, -H - 1e-6), (300e-6 * math.sin(alpha), -H - 1e-6 + 300e-6 * math.cos(alpha)))
+    blk = world.step(base)
     on = blk.contact > 0
-    theta = blk.poses[on, 0, 2]
-    f = blk.force[on]
+    theta = blk.poses[:, 0, 2]
+    f = blk.force
     ft = f[:, 0] * np.cos(theta) + f[:, 1] * np.sin(theta)
     fn = -f[:, 0] * np.sin(theta) + f[:, 1] * np.cos(theta)
-    assert np.all(fn >= 0)
-    ratio = np.abs(ft[fn > 1e-9]) / fn[fn > 1e-9]
+    assert np.all(fn[on] >= 0)
+    loaded = on & (fn > 1e-9)
+    ratio = np.zeros(len(f))
+    ratio[loaded] = np.abs(ft[loaded]) / fn[loaded]
     assert ratio.max() <= mu_c * (1 + 1e-9)
-    assert np.mean(ratio > mu_c * (1 - 1e-6)) > 0.05  # sliding on the cone's edge
+    # where the tip touches the part, in the part's frame: base minus spring deflection
+    k = np.array([pusher.lateral_stiffness, pusher.axial_stiffness])
+    tip = base - f / k
+    rel = tip - blk.poses[:, 0, :2]
+    along = rel[:, 0] * np.cos(theta) + rel[:, 1] * np.sin(theta)
+    both = loaded[1:] & loaded[:-1]
+    step = np.abs(np.diff(along))
+    moved = step > 1e-12
+    on_edge = ratio[1:] >= mu_c * (1 - 1e-6)
+    # the tip slides along the edge in this push (pushing 75 deg off the normal) ...
+    assert step[both].sum() > 1e-6
+    # ... and the force sits on the cone's edge only where the tip has just slid: a
+    # sticking tip is strictly inside. (Within a sample, the part's own slip moves the
+    # force back inside the cone after the tip slid, so the converse holds only at the
+    # resolution of the slip sub-steps.)
+    assert np.any(both & on_edge)
+    assert not np.any(both & on_edge & ~moved)
 
 
 # -- 13. a fixed wall stops the part ----------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -139,7 +140,7 @@ def test_max_force_is_the_largest_tared_force(tmp_path: Path) -> None:
         offset[e["sample"] + 1 :] = e["value"]
     first = tares[0]["sample"]
     zero = np.where(np.isnan(offset), 0.0, offset)
-    for before, e in zip(tares, tares[1:], strict=False):
+    for before, e in itertools.pairwise(tares):
         zero[before["sample"] + 1 : e["sample"] + 1] = before["value"]
     tared_max = float(np.max(np.abs(force[first + 1 :] - zero[first + 1 :])))
     assert s.max_force_uN == pytest.approx(tared_max * 1e6, rel=1e-9)
