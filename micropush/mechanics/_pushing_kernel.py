@@ -375,7 +375,7 @@ def _prox_objective(rx, ry, a, n, L, mass, it, sx, sy, sw, h, eps2, v0, v1, v2):
 
 
 @njit(cache=True)
-def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, qtmp):
+def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, qtmp, iters):
     """One step of a slipping body, implicit in its support friction.
 
     The contact wrench (wx, wy, wt) and damping act explicitly; Coulomb friction is the
@@ -405,10 +405,11 @@ def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, qtmp):
 
     f0 = _prox_objective(rx, ry, a, n, L, mass, it, sx, sy, sw, h, eps2, v0, v1, v2)
     fscale = h * asum * (abs(sx) + abs(sy) + abs(sw)) + 1e-300
-    # from the previous step's velocity Newton is already in its quadratic region: one
-    # or two iterations reach the tolerance; a slip that has just started needs more
-    warm = v0 * v0 + v1 * v1 > 0.0
-    for _ in range(2 if warm else 8):
+    # from the previous step's velocity Newton is already in its quadratic region:
+    # ``iters`` iterations (1 for the soft tip alone, 2 with stiff part-part contacts);
+    # a slip that has just started gets up to 8
+    warm = v0 * v0 + v1 * v1 + v2 * v2 > 0.0
+    for _ in range(iters if warm else 8):
         g0 = mass * (v0 - sx)
         g1 = mass * (v1 - sy)
         g2 = it * (v2 - sw)
@@ -593,6 +594,7 @@ def step_block(
                 if body_i[b, 1] == 1:
                     ns_k = nsub_touch
             h = dt / ns_k
+            newton = 1 if ns_k == nsub else 2
             for j in range(ns_k):
                 u = (j + 1.0) / ns_k
                 bx = b0x + u * (b1x - b0x)
@@ -615,6 +617,7 @@ def step_block(
                         w[b, 2],
                         h,
                         qtmp,
+                        newton,
                     ):
                         still = True
                     else:
