@@ -80,21 +80,25 @@ def _friction(spec: Any) -> FrictionParams:
     )
 
 
+def _body(shape: Any, supports: Any, weight: float, pose: Any, friction: Any,
+          rest: float) -> BodyParams:
+    v = shape.vertices()
+    return BodyParams(
+        vertices=v,
+        supports=_supports(supports, v),
+        weight_N=weight,
+        pose=(pose.x, pose.y, pose.theta),
+        friction=_friction(friction),
+        initial_rest_s=rest,
+    )
+
+
 def world_params(profile: Any, experiment: Any) -> WorldParams:
     """Translate a profile and an experiment's scene into :class:`WorldParams`."""
     scene = experiment.scene
     wp = experiment.workpiece
-    v = wp.shape.vertices()
-    bodies = [
-        BodyParams(
-            vertices=v,
-            supports=_supports(scene.supports, v),
-            weight_N=wp.weight,
-            pose=(scene.pose.x, scene.pose.y, scene.pose.theta),
-            friction=_friction(scene.friction),
-            initial_rest_s=scene.initial_dwell,
-        )
-    ]
+    rest = scene.initial_dwell
+    bodies = [_body(wp.shape, scene.supports, wp.weight, scene.pose, scene.friction, rest)]
     walls = []
     for obj in scene.objects:
         if obj.kind == "wall":
@@ -102,17 +106,7 @@ def world_params(profile: Any, experiment: Any) -> WorldParams:
                 WallParams(point=tuple(obj.point), normal=tuple(obj.normal), friction=obj.friction)
             )
         else:
-            ov = obj.shape.vertices()
-            bodies.append(
-                BodyParams(
-                    vertices=ov,
-                    supports=_supports(obj.supports, ov),
-                    weight_N=obj.weight,
-                    pose=(obj.pose.x, obj.pose.y, obj.pose.theta),
-                    friction=_friction(obj.friction),
-                    initial_rest_s=scene.initial_dwell,
-                )
-            )
+            bodies.append(_body(obj.shape, obj.supports, obj.weight, obj.pose, obj.friction, rest))
     f = scene.field
     pu = profile.pusher
     return WorldParams(
