@@ -1,0 +1,42 @@
+"""Every shipped experiment runs to success on the simulated profile."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from micropush.loader import load_experiment, resolve_macro, resolve_profile
+from micropush.report import read_signals
+from micropush.runtime import run_experiment
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))
+
+
+def _run(path: Path, out: Path):  # type: ignore[no-untyped-def]
+    experiment = load_experiment(path)
+    return run_experiment(experiment, resolve_profile(experiment.profile),
+                          lambda name: resolve_macro(name), out_dir=out)
+
+
+@pytest.mark.parametrize("path", EXPERIMENTS, ids=[p.stem for p in EXPERIMENTS])
+def test_experiment_succeeds(path: Path, tmp_path: Path) -> None:
+    result = _run(path, tmp_path / "run")
+    assert result.summary.status == "succeeded", result.summary.reason
+
+
+def test_meeting_the_reference_part_steps_the_force(tmp_path: Path) -> None:
+    # paper 001 Fig. 8a: about 1.5 uN while pushing the block alone, about 16 uN once it
+    # pushes the reference part too
+    _run(ROOT / "experiments" / "push_into_reference.yaml", tmp_path / "run")
+    sig = read_signals(tmp_path / "run")
+    force, touch, contact = sig["force"], sig["obstacle"], sig["contact"]
+    start = int(np.argmax(contact > 0))
+    meet = int(np.argmax(touch > 0))
+    assert start < meet, "the block must be pushed before it meets the reference"
+    alone = float(np.mean(force[start + 1000 : meet]))
+    both = float(np.mean(force[meet + 1000 : meet + 3000]))
+    assert 1.0e-6 < alone < 4.0e-6
+    assert 10e-6 < both < 25e-6
