@@ -78,10 +78,35 @@ limits:
     x: ["-5 mm", "5 mm"]
     y: ["-5 mm", "5 mm"]
 
-# Default event detectors: contact when the force exceeds 0.5 uN, above the sensor
-# noise and below the 0.8 uN smallest pushing force of the pushing paper.
+# Default event detectors, one setting for the whole friction range (measured by
+# `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
+# noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
+# force 30 % + 0.3 uN above the envelope of the earlier stick-slip peaks. Loss: the
+# force below 0.2 uN for 2 ms. Break-away: a 20 % drop from the peak after contact.
 detectors:
   contact:
-    kind: threshold
+    kind: level
     event: contact
-    threshold: "0.5 uN"
+    level: "0.3 uN"
+    tau_fast: "0.2 ms"
+  obstacle:
+    kind: envelope
+    event: obstacle
+    tau_fast: "0.3 ms"
+    tau_envelope: "100 ms"
+    margin: 1.3
+    offset: "0.3 uN"
+    floor: "0.3 uN"
+    arm_after: "30 ms"
+    refractory: "50 ms"
+    delay: "5 ms"
+  loss_of_object:
+    kind: level
+    event: loss_of_object
+    level: "0.2 uN"
+    direction: falling
+    hold: "2 ms"
+  break_away:
+    kind: break_away
+    event: break_away
+    drop: 0.2

@@ -153,6 +153,24 @@ def _reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- plot
+
+
+def _plot_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="run directory to plot")
+    parser.add_argument("--out", metavar="DIR", default=None,
+                        help="where to write the PNG files (default: RUN_DIR)")
+
+
+def _plot(args: argparse.Namespace) -> int:
+    """Plot a run directory: force.png, path.png and (simulator) pose.png."""
+    from micropush.report.plot import plot_run
+
+    for path in plot_run(args.run_dir, args.out):
+        print(path)
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- registry
 
 #: Subcommand name → (add its arguments, run it). The handler's docstring is its help.
@@ -162,6 +180,7 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "run": (_run_arguments, _run),
     "bench": (_bench_arguments, _bench),
     "reproduce": (_reproduce_arguments, _reproduce),
+    "plot": (_plot_arguments, _plot),
 }
 
 

@@ -23,6 +23,14 @@ from micropush.errors import ConfigError, Issue, RunError, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
 from micropush.runtime.safety import Supervisor
+from micropush.signals.detectors import (
+    BreakAwayDetector,
+    CusumDetector,
+    EnvelopeDetector,
+    FaultDetector,
+    LevelDetector,
+    RatioDetector,
+)
 from micropush.signals.events import Event
 from micropush.signals.threshold import ThresholdDetector
 
@@ -78,6 +86,7 @@ class Executor:
         self.state_path = ""
         self.machine_path = ""
         self.failure_detail = ""
+        self.fault = FaultDetector(sample_rate_Hz=rig.sample_rate_Hz)
         self.handlers: dict[str, Callable[[Any], Outcome]] = {
             "tare": self._tare,
             "wait": self._wait,
@@ -146,7 +155,7 @@ class Executor:
         n = max(1, round(duration * self.rig.sample_rate_Hz))
         forces = []
         while n > 0:
-            blk = self._step(min(n, self.block))
+            blk = self._guarded_block(min(n, self.block), set())
             forces.append(blk.force)
             n -= len(blk)
         self.tare_offset = float(np.mean(np.concatenate(forces)))
@@ -225,30 +234,28 @@ class Executor:
                 return Outcome("timeout")
 
     def _guarded_block(self, n: int, until: set[str]) -> Any:
-        """Step one block; on the first event of interest, end exactly at its sample."""
-        active = [d for d in self.detectors.values() if d.event in until]
-        active.append(self.supervisor.force_detector)
+        """Step one block; on the first event of interest, end exactly at its sample.
+
+        Every detector sees every sample (its filters stay warm); only events named in
+        ``until``, the force limit and sensor faults end the move and are recorded.
+        """
+        stop_on = until | {"force_limit", "fault"}
         snap = self.rig.snapshot()
-        det_snaps = [d.snapshot() for d in active]
+        det_snaps = [d.snapshot() for d in self._all_detectors]
         blk = self.rig.step(n)
         first: Event | None = None
-        if not np.all(np.isfinite(blk.force)):
-            k = int(np.flatnonzero(~np.isfinite(blk.force))[0])
-            first = Event("fault", float(blk.t[k]), "runtime", float("nan"), k)
-        tared = blk.force - self.tare_offset
-        for d in active:
-            ev = d.process(blk.t, tared)
-            if ev is not None and (first is None or ev.sample < first.sample):
+        for _, ev in self._scan(blk):
+            if ev.type in stop_on and (first is None or ev.sample < first.sample):
                 first = ev
         if first is None:
             self._record(blk)
             return blk
         self.rig.restore(snap)
-        for d, s in zip(active, det_snaps, strict=True):
+        for d, s in zip(self._all_detectors, det_snaps, strict=True):
             d.restore(s)
         blk = self.rig.step(first.sample + 1)
-        for d in active:
-            d.process(blk.t, blk.force - self.tare_offset)
+        for _ in self._scan(blk):
+            pass
         self.rig.stop()
         self._record(blk)
         first = replace(first, sample=self.rig.samples - 1)
@@ -259,13 +266,21 @@ class Executor:
                 f"{first.value * 1e6:.2f} uN at t = {first.t:.4f} s"
             )
         if first.type == "fault":
-            raise Abort(f"sensor fault (non-finite sample) at t = {first.t:.4f} s")
+            raise Abort(f"sensor fault ({self.fault.last_kind}) at t = {first.t:.4f} s")
         return Outcome(first.type, first.detector)
 
-    def _step(self, n: int) -> Any:
-        blk = self.rig.step(n)
-        self._record(blk)
-        return blk
+    @property
+    def _all_detectors(self) -> list[Any]:
+        return [*self.detectors.values(), self.supervisor.force_detector, self.fault]
+
+    def _scan(self, blk: Any) -> list[tuple[Any, Event]]:
+        """Run every detector over the block; all events, per detector, in order."""
+        tared = blk.force - self.tare_offset
+        found = []
+        for d in self._all_detectors:
+            signal = blk.force if d is self.fault else tared
+            found.extend((d, ev) for ev in d.detect(blk.t, signal))
+        return found
 
     @property
     def max_force(self) -> float:
@@ -306,22 +321,27 @@ class Executor:
         self.recorder.event(rec)
 
 
-def build_detectors(specs: dict[str, Any]) -> dict[str, ThresholdDetector]:
-    """Detectors by name from their specs (only the fixed threshold kind exists yet)."""
-    out: dict[str, ThresholdDetector] = {}
+def build_detectors(specs: dict[str, Any], sample_rate_Hz: float = 10_000.0) -> dict[str, Any]:
+    """Detectors by name from their specs (kinds in :mod:`micropush.spec.detectors`)."""
+    out: dict[str, Any] = {}
     for name, spec in specs.items():
-        if spec.kind != "threshold":
-            raise ConfigError(
-                Issue(
-                    "<experiment>",
-                    1,
-                    1,
-                    f"detectors.{name}.kind",
-                    f"unknown detector kind {spec.kind!r}",
-                )
-            )
-        out[name] = ThresholdDetector(name, spec.event, spec.threshold)
+        p = spec.model_dump(exclude={"kind", "event"})
+        make = _KINDS.get(spec.kind)
+        if make is None:
+            raise ConfigError(Issue("<experiment>", 1, 1, f"detectors.{name}.kind",
+                                    f"unknown detector kind {spec.kind!r}"))
+        out[name] = make(name, spec.event, sample_rate_Hz, p)
     return out
+
+
+_KINDS: dict[str, Callable[[str, str, float, dict[str, Any]], Any]] = {
+    "threshold": lambda n, e, fs, p: ThresholdDetector(n, e, p["threshold"]),
+    "level": lambda n, e, fs, p: LevelDetector(n, e, fs, **p),
+    "ratio": lambda n, e, fs, p: RatioDetector(n, e, fs, **p),
+    "envelope": lambda n, e, fs, p: EnvelopeDetector(n, e, fs, **p),
+    "cusum": lambda n, e, fs, p: CusumDetector(n, e, fs, **p),
+    "break_away": lambda n, e, fs, p: BreakAwayDetector(n, e, fs, **p),
+}
 
 
 __all__ = ["Abort", "Executor", "Outcome", "RunError", "build_detectors"]

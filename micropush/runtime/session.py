@@ -83,7 +83,7 @@ def run_experiment(
     limits = _limits(experiment, profile)
     supervisor = Supervisor(limits)
     det_specs = {**profile.detectors, **experiment.detectors}
-    detectors = build_detectors(det_specs)
+    detectors = build_detectors(det_specs, float(profile.sample_rate))
     channels = SIM_CHANNELS if rig.kind == "simulated" else HW_CHANNELS
     block = max(1, round(profile.block * rig.sample_rate_Hz))
     wall0 = time.perf_counter()

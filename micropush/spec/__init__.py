@@ -15,7 +15,15 @@ from micropush.spec.actions import (
     WaitAction,
 )
 from micropush.spec.base import SpecModel
-from micropush.spec.detectors import DetectorSpec, ThresholdDetectorSpec
+from micropush.spec.detectors import (
+    BreakAwayDetectorSpec,
+    CusumDetectorSpec,
+    DetectorSpec,
+    EnvelopeDetectorSpec,
+    LevelDetectorSpec,
+    RatioDetectorSpec,
+    ThresholdDetectorSpec,
+)
 from micropush.spec.experiment import ExperimentSpec, GoalSpec, RunSpec, RunUseSpec, WorkpieceSpec
 from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
 from micropush.spec.limits import LimitsSpec, TravelSpec
@@ -46,13 +54,17 @@ __all__ = [
     "TERMINALS",
     "ActionSpec",
     "ApproachAction",
+    "BreakAwayDetectorSpec",
     "CameraSpec",
     "ContactsSpec",
+    "CusumDetectorSpec",
     "DetectorSpec",
+    "EnvelopeDetectorSpec",
     "ExperimentSpec",
     "FieldSpec",
     "FrictionSpec",
     "GoalSpec",
+    "LevelDetectorSpec",
     "LimitsSpec",
     "MachineSpec",
     "MacroSpec",
@@ -64,6 +76,7 @@ __all__ = [
     "Pose",
     "ProfileSpec",
     "PusherSpec",
+    "RatioDetectorSpec",
     "RectangleSpec",
     "RegularSpec",
     "RunSpec",

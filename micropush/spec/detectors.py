@@ -1,4 +1,8 @@
-"""Event detector configurations, told apart by ``kind``."""
+"""Event detector configurations, told apart by ``kind``.
+
+Each kind matches a detector in :mod:`micropush.signals.detectors`; the defaults are
+the settings the detector benchmark measured (``micropush bench detectors``).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +10,107 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
+from micropush.spec.actions import EventName
 from micropush.spec.base import SpecModel
-from micropush.units import Force
+from micropush.units import Force, Time
 
-__all__ = ["DetectorSpec", "ThresholdDetectorSpec"]
+__all__ = [
+    "BreakAwayDetectorSpec",
+    "CusumDetectorSpec",
+    "DetectorSpec",
+    "EnvelopeDetectorSpec",
+    "LevelDetectorSpec",
+    "RatioDetectorSpec",
+    "ThresholdDetectorSpec",
+]
+
+PositiveTime = Annotated[Time, Field(gt=0)]
+NonNegativeTime = Annotated[Time, Field(ge=0)]
+PositiveForce = Annotated[Force, Field(gt=0)]
+Direction = Literal["rising", "falling"]
 
 
 class ThresholdDetectorSpec(SpecModel):
-    """Fires ``event`` when the measured force rises above ``threshold`` (N)."""
+    """Fires ``event`` when the tared force (unfiltered) rises above ``threshold`` (N)."""
 
     kind: Literal["threshold"] = "threshold"
-    event: str = "contact"
+    event: EventName = "contact"
     threshold: Annotated[Force, Field(ge=0)] = "0.5 uN"
 
 
-#: Any detector configuration; one kind for now, more join the union later.
-DetectorSpec = Annotated[ThresholdDetectorSpec, Field(discriminator="kind")]
+class LevelDetectorSpec(SpecModel):
+    """Fast-filtered force past an absolute ``level`` for ``hold`` (contact, loss)."""
+
+    kind: Literal["level"] = "level"
+    event: EventName = "contact"
+    level: Annotated[Force, Field(ge=0)] = "0.3 uN"
+    tau_fast: PositiveTime = "0.2 ms"
+    direction: Direction = "rising"
+    hold: NonNegativeTime = "0 ms"
+
+
+class RatioDetectorSpec(SpecModel):
+    """The pushing paper's fast/slow low-pass ratio test (its 2 ms and 50 ms filters)."""
+
+    kind: Literal["ratio"] = "ratio"
+    event: EventName = "obstacle"
+    tau_fast: PositiveTime = "2 ms"
+    tau_slow: PositiveTime = "50 ms"
+    ratio: Annotated[float, Field(gt=1)] = 2.0
+    floor: PositiveForce = "0.3 uN"
+    direction: Direction = "rising"
+    arm_after: NonNegativeTime = "150 ms"
+    refractory: NonNegativeTime = "50 ms"
+
+
+class EnvelopeDetectorSpec(SpecModel):
+    """Fast force above ``margin`` x the envelope of earlier peaks plus ``offset``."""
+
+    kind: Literal["envelope"] = "envelope"
+    event: EventName = "obstacle"
+    tau_fast: PositiveTime = "0.3 ms"
+    tau_envelope: PositiveTime = "100 ms"
+    margin: Annotated[float, Field(gt=1)] = 1.3
+    offset: Annotated[Force, Field(ge=0)] = "0.3 uN"
+    floor: PositiveForce = "0.3 uN"
+    arm_after: NonNegativeTime = "30 ms"
+    refractory: NonNegativeTime = "50 ms"
+    delay: PositiveTime = "5 ms"
+
+
+class CusumDetectorSpec(SpecModel):
+    """One-sided CUSUM of the relative fast/slow residual (Page's test)."""
+
+    kind: Literal["cusum"] = "cusum"
+    event: EventName = "obstacle"
+    tau_fast: PositiveTime = "0.5 ms"
+    tau_slow: PositiveTime = "50 ms"
+    drift: Annotated[float, Field(ge=0)] = 0.5
+    limit: Annotated[float, Field(gt=0)] = 10.0
+    floor: PositiveForce = "0.3 uN"
+    direction: Direction = "rising"
+    arm_after: NonNegativeTime = "150 ms"
+    refractory: NonNegativeTime = "50 ms"
+
+
+class BreakAwayDetectorSpec(SpecModel):
+    """First drop by ``drop`` below the peak after contact: the part began to slide."""
+
+    kind: Literal["break_away"] = "break_away"
+    event: EventName = "break_away"
+    tau_fast: PositiveTime = "0.3 ms"
+    floor: PositiveForce = "0.3 uN"
+    drop: Annotated[float, Field(gt=0, lt=1)] = 0.2
+    arm_level: PositiveForce = "1 uN"
+
+
+#: Any detector configuration.
+DetectorSpec = Annotated[
+    ThresholdDetectorSpec
+    | LevelDetectorSpec
+    | RatioDetectorSpec
+    | EnvelopeDetectorSpec
+    | CusumDetectorSpec
+    | BreakAwayDetectorSpec,
+    Field(discriminator="kind"),
+]

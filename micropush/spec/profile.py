@@ -13,7 +13,12 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, model_validator
 
 from micropush.spec.base import SpecModel
-from micropush.spec.detectors import DetectorSpec, ThresholdDetectorSpec
+from micropush.spec.detectors import (
+    BreakAwayDetectorSpec,
+    DetectorSpec,
+    EnvelopeDetectorSpec,
+    LevelDetectorSpec,
+)
 from micropush.spec.limits import LimitsSpec
 from micropush.spec.quantities import NonNegativeLength, PositiveLength, Range
 from micropush.units import (
@@ -125,8 +130,15 @@ class ContactsSpec(SpecModel):
     object_friction: Annotated[float, Field(ge=0)] = 0.3
 
 
-def _default_detectors() -> dict[str, ThresholdDetectorSpec]:
-    return {"contact": ThresholdDetectorSpec()}
+def _default_detectors() -> dict[str, DetectorSpec]:
+    return {
+        "contact": LevelDetectorSpec(event="contact"),
+        "obstacle": EnvelopeDetectorSpec(event="obstacle"),
+        "loss_of_object": LevelDetectorSpec(
+            event="loss_of_object", level="0.2 uN", direction="falling", hold="2 ms"
+        ),
+        "break_away": BreakAwayDetectorSpec(),
+    }
 
 
 class ProfileSpec(SpecModel):

@@ -80,7 +80,10 @@ def test_profile_defaults() -> None:
     assert p.stages.x.resolution == pytest.approx(0.6e-6)
     assert p.stages.x.backlash == pytest.approx(7e-6)
     assert p.stages.y.resolution == pytest.approx(0.01e-6)
-    assert p.detectors["contact"].threshold == pytest.approx(0.5e-6)
+    assert p.detectors["contact"].kind == "level"
+    assert p.detectors["contact"].level == pytest.approx(0.3e-6)
+    assert p.detectors["obstacle"].kind == "envelope"
+    assert p.detectors["loss_of_object"].direction == "falling"
 
 
 def test_stage_axis_fields_left_out_take_that_axis_defaults() -> None:

@@ -1,0 +1,312 @@
+"""``micropush bench detectors``: event detectors measured on labelled simulated traces.
+
+Traces come from the simulated rig pushing the default block: an approach at 0.2 mm/s
+(contact), a push (stick-slip, break-away) and either a movable reference part ahead
+(obstacle) or a sideways move until the tip slides off the corner (loss of the object),
+over seeds and with the friction scaled x0.5 ... x2.5. Ground truth comes from the
+simulator's contact state, never from a detector. Every detector set runs with one
+unchanged setting over all of it.
+
+The physical bound of an event is how long after the true event the noise-free force
+first passes the highest level the same pushing reaches without it: the 99.99th
+percentile of the sensor noise for contact, of the pushing force (stick-slip and
+break-away peaks) at the same friction level for an obstacle. No detector can be
+faster at that false-alarm rate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from micropush.hardware.sim.world import SimulatedRig
+from micropush.signals.detectors import (
+    BreakAwayDetector,
+    CusumDetector,
+    Detector,
+    EnvelopeDetector,
+    LevelDetector,
+    RatioDetector,
+)
+
+FRICTION_SCALES = (0.5, 1.0, 1.5, 2.0, 2.5)
+SPEED = 0.2e-3
+EVENTS = ("contact", "obstacle", "loss_of_object", "break_away")
+
+
+@dataclass
+class Trace:
+    """One labelled run: measured (tared) and true force, truth events and phases."""
+
+    t: np.ndarray
+    force: np.ndarray
+    force_true: np.ndarray
+    truth: dict[str, list[float]]
+    approach: tuple[float, float]
+    pushing: tuple[float, float]
+    scale: float
+    obstacle_scene: bool
+
+
+def _scene(experiment: Any, scale: float, gap: float | None, seed: int) -> Any:
+    e = experiment.model_copy(deep=True)
+    fr = e.scene.friction
+    fr.kinetic *= scale
+    e.scene.objects = []
+    if gap is not None:
+        ref = {
+            "kind": "part", "name": "reference",
+            "shape": {"regular": {"sides": 6, "side": "530 um"}},
+            "pose": {"x": "0 um", "y": f"{(250 + gap * 1e6 + 458.99)} um", "theta": "0 deg"},
+            "weight": "6.3 uN",
+            "supports": {"model": "asperities", "count": 12, "seed": 11 + seed},
+            "friction": {"kinetic": 0.35 * scale, "adhesion": "33 uN"},
+        }
+        from micropush.spec.scene import PartSpec
+
+        e.scene.objects = [PartSpec.model_validate(ref)]
+    return e
+
+
+def _collect(rig: SimulatedRig, until: Callable[[Any], bool], block: int = 500) -> list[Any]:
+    out = []
+    while True:
+        blk = rig.step(block)
+        out.append(blk)
+        if until(blk) or not rig.is_moving():
+            return out
+
+
+def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
+               obstacle: bool) -> Trace:
+    """Simulate one labelled trace (see the module docstring)."""
+    rng = np.random.default_rng(seed + 1000)
+    gap = float(rng.uniform(60e-6, 160e-6)) if obstacle else None
+    rig = SimulatedRig(profile, _scene(experiment, scale, gap, seed), seed)
+    y0 = -250e-6 - 50e-6
+    rig.move((0.0, y0), 1e-3)
+    _collect(rig, lambda b: False)
+    tare_blk = rig.step(200)
+    tare = float(np.mean(tare_blk.force))
+    blocks = []
+    state = {"touched": None, "met": None}
+
+    def watch(b: Any) -> bool:
+        if state["touched"] is None and np.any(b.contact > 0):
+            state["touched"] = float(b.t[np.argmax(b.contact > 0)])
+        if obstacle and state["met"] is None and np.any(b.obstacle > 0):
+            state["met"] = float(b.t[np.argmax(b.obstacle > 0)])
+        if obstacle and state["met"] is not None:
+            return bool(b.t[-1] > state["met"] + 0.06)
+        return False
+
+    if obstacle:
+        rig.move((0.0, y0 + 50e-6 + 1.2e-3), SPEED)
+        blocks += _collect(rig, watch)
+    else:
+        rig.move((0.0, y0 + 50e-6 + 250e-6), SPEED)
+        blocks += _collect(rig, watch)
+        x, y = rig.position()
+        rig.move((x + 320e-6, y), SPEED)
+        blocks += _collect(rig, lambda b: False)
+        blocks.append(rig.step(1000))
+    t = np.concatenate([b.t for b in blocks])
+    f = np.concatenate([b.force for b in blocks]) - tare
+    ft = np.concatenate([b.force_true for b in blocks])
+    contact = np.concatenate([b.contact for b in blocks]) > 0
+    slipping = np.concatenate([b.slipping for b in blocks]) > 0
+    truth: dict[str, list[float]] = {e: [] for e in EVENTS}
+    if not np.any(contact):
+        raise RuntimeError("the approach did not touch the part")
+    k0 = int(np.argmax(contact))
+    truth["contact"].append(float(t[k0]))
+    after = np.flatnonzero(slipping[k0:])
+    if len(after):
+        truth["break_away"].append(float(t[k0 + after[0]]))
+    if obstacle and state["met"] is not None:
+        truth["obstacle"].append(state["met"])
+    hold = round(0.01 / rig.dt)
+    if not obstacle:
+        # contact lost for good (not a micro-separation within a slip)
+        off = np.flatnonzero(~contact[k0:])
+        for k in off:
+            i = k0 + int(k)
+            if contact[i - 1] and not np.any(contact[i : i + hold]):
+                truth["loss_of_object"].append(float(t[i]))
+                break
+    end = t[-1]
+    return Trace(t, f, ft, truth, (float(t[0]), float(t[k0])), (float(t[k0]), float(end)),
+                 scale, obstacle)
+
+
+# -------------------------------------------------------------------- detector sets
+
+
+def detector_sets(sample_rate_Hz: float) -> dict[str, dict[str, Callable[[], Detector]]]:
+    """Each named set: a factory per event type, with one fixed setting."""
+    fs = sample_rate_Hz
+    return {
+        "paper_ratio": {
+            "contact": lambda: RatioDetector("paper", "contact", fs, ratio=2.0, floor=0.3e-6),
+            "obstacle": lambda: RatioDetector("paper", "obstacle", fs, ratio=2.0,
+                                              floor=0.3e-6, arm_after=0.15),
+            "loss_of_object": lambda: RatioDetector("paper", "loss_of_object", fs, ratio=4.0,
+                                                    floor=0.3e-6, direction="falling",
+                                                    arm_after=0.15),
+        },
+        "fixed_threshold": {
+            "contact": lambda: LevelDetector("fixed", "contact", fs, level=0.5e-6),
+            "obstacle": lambda: LevelDetector("fixed", "obstacle", fs, level=10e-6),
+            "loss_of_object": lambda: LevelDetector("fixed", "loss_of_object", fs, level=0.2e-6,
+                                                    direction="falling", hold=2e-3),
+        },
+        "cusum": {
+            "obstacle": lambda: CusumDetector("cusum", "obstacle", fs, arm_after=0.15),
+            "loss_of_object": lambda: CusumDetector("cusum", "loss_of_object", fs, drift=0.7,
+                                                    limit=5.0, direction="falling",
+                                                    arm_after=0.15),
+        },
+        "micropush": {
+            "contact": lambda: LevelDetector("micropush", "contact", fs, level=0.3e-6,
+                                             tau_fast=0.2e-3),
+            "obstacle": lambda: EnvelopeDetector("micropush", "obstacle", fs),
+            "loss_of_object": lambda: LevelDetector("micropush", "loss_of_object", fs,
+                                                    level=0.2e-6, direction="falling",
+                                                    hold=2e-3, tau_fast=0.2e-3),
+            "break_away": lambda: BreakAwayDetector("micropush", "break_away", fs),
+        },
+    }
+
+
+# -------------------------------------------------------------------- scoring
+
+
+@dataclass
+class Score:
+    """Counts and delays of one detector on one event type."""
+
+    truths: int = 0
+    hits: int = 0
+    false_alarms: int = 0
+    delays_ms: list[float] = field(default_factory=list)
+
+    def figures(self, minutes: float) -> dict[str, float]:
+        d = np.array(self.delays_ms) if self.delays_ms else np.array([math.nan])
+        return {
+            "detection_rate": self.hits / self.truths if self.truths else math.nan,
+            "false_alarms_per_min": self.false_alarms / minutes if minutes else math.nan,
+            "delay_ms_median": float(np.median(d)),
+            "delay_ms_p95": float(np.percentile(d, 95)),
+        }
+
+
+def _window(trace: Trace, event: str) -> tuple[float, float]:
+    if event == "contact":
+        return trace.t[0], trace.approach[1] + 0.1
+    return trace.pushing
+
+
+def score_trace(trace: Trace, event: str, det: Detector, score: Score,
+                before: float = 2e-3, within: float = 0.1) -> None:
+    """Run ``det`` over the trace's window for ``event`` and count hits, misses, alarms."""
+    lo, hi = _window(trace, event)
+    sel = (trace.t >= lo) & (trace.t <= hi)
+    if event != "contact":
+        # armed at contact, like the runtime's guarded push
+        sel &= trace.t >= trace.pushing[0]
+    found = [e.t for e in det.detect(trace.t[sel], trace.force[sel])]
+    truths = trace.truth[event]
+    score.truths += len(truths)
+    used = set()
+    for tt in truths:
+        match = next((i for i, td in enumerate(found)
+                      if i not in used and tt - before <= td <= tt + within), None)
+        if match is not None:
+            used.add(match)
+            score.hits += 1
+            score.delays_ms.append((found[match] - tt) * 1e3)
+    score.false_alarms += len(found) - len(used)
+
+
+def physical_bounds(traces: list[Trace]) -> dict[str, list[float]]:
+    """Per-event bounds (ms) from the noise-free force (see the module docstring)."""
+    out: dict[str, list[float]] = {"contact": [], "obstacle": []}
+    noise = np.concatenate([tr.force[tr.t < tr.approach[1] - 0.005] for tr in traces])
+    level_c = float(np.percentile(np.abs(noise), 99.99))
+    free: dict[float, list[np.ndarray]] = {}
+    for tr in traces:
+        if not tr.obstacle_scene:
+            lo, hi = tr.pushing
+            free.setdefault(tr.scale, []).append(tr.force_true[(tr.t >= lo) & (tr.t <= hi)])
+    level_o = {s: float(np.percentile(np.concatenate(v), 99.99)) for s, v in free.items()}
+    for tr in traces:
+        for tc in tr.truth["contact"]:
+            k = np.flatnonzero((tr.t >= tc) & (tr.force_true >= level_c))
+            if len(k):
+                out["contact"].append((tr.t[k[0]] - tc) * 1e3)
+        for to in tr.truth["obstacle"]:
+            k = np.flatnonzero((tr.t >= to) & (tr.force_true >= level_o[tr.scale]))
+            if len(k):
+                out["obstacle"].append((tr.t[k[0]] - to) * 1e3)
+    return out
+
+
+def _throughput(factory: Callable[[], Detector], n: int = 1_000_000,
+                block: int = 500) -> tuple[float, float]:
+    rng = np.random.default_rng(0)
+    t = np.arange(n) * 1e-4
+    x = 2e-6 + 0.5e-6 * rng.standard_normal(n)
+    det = factory()
+    det.detect(t[:1000], x[:1000])
+    det.reset()
+    t0 = time.perf_counter()
+    det.detect(t, x)
+    batch = n / (time.perf_counter() - t0)
+    det.reset()
+    t0 = time.perf_counter()
+    for s in range(0, n, block):
+        det.process(t[s : s + block], x[s : s + block])
+    stream = n / (time.perf_counter() - t0)
+    return batch, stream
+
+
+def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES,
+                    experiment: Any = None, profile: Any = None) -> dict[str, Any]:
+    """Simulate, detect and score; returns the figures (see the module docstring)."""
+    if experiment is None or profile is None:
+        from micropush.bench.sim import _scene as builtin
+
+        experiment, profile = builtin()
+    traces = [make_trace(experiment, profile, seed, scale, obstacle)
+              for scale in scales for seed in range(seeds) for obstacle in (False, True)]
+    minutes = sum(tr.pushing[1] - tr.pushing[0] for tr in traces) / 60.0
+    sets = detector_sets(float(profile.sample_rate))
+    results: dict[str, dict[str, dict[str, float]]] = {}
+    speeds: dict[str, dict[str, float]] = {}
+    for name, factories in sets.items():
+        results[name] = {}
+        for event, make in factories.items():
+            score = Score()
+            for tr in traces:
+                score_trace(tr, event, make(), score)
+            results[name][event] = score.figures(minutes)
+        batch, stream = zip(*(_throughput(f) for f in factories.values()), strict=True)
+        speeds[name] = {"batch": float(min(batch)), "streaming": float(min(stream))}
+    bounds = physical_bounds(traces)
+    return {
+        "paper": "paper_ratio",
+        "best": "micropush",
+        "bound_ms": {e: float(np.percentile(v, 95)) if v else math.nan
+                     for e, v in bounds.items()},
+        "detectors": results,
+        "samples_per_s": {n: s["batch"] for n, s in speeds.items()},
+        "streaming_samples_per_s": {n: s["streaming"] for n, s in speeds.items()},
+        "pushing_minutes": minutes,
+        "traces": len(traces),
+        "truth_events": {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS},
+    }
