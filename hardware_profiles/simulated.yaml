@@ -81,7 +81,7 @@ limits:
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
-# force 30 % + 0.3 uN above the envelope of the earlier stick-slip peaks. Loss: the
+# force 15 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago. Loss: the
 # force below 0.2 uN for 2 ms. Break-away: a 20 % drop from the peak after contact.
 detectors:
   contact:
@@ -93,12 +93,12 @@ detectors:
     kind: envelope
     event: obstacle
     tau_fast: "0.3 ms"
-    tau_envelope: "100 ms"
-    margin: 1.3
-    offset: "0.3 uN"
+    tau_envelope: "300 ms"
+    margin: 1.15
+    offset: "0.2 uN"
     floor: "0.3 uN"
     arm_after: "30 ms"
-    refractory: "50 ms"
+    refractory: "500 ms"
     delay: "5 ms"
   loss_of_object:
     kind: level

@@ -111,7 +111,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["sim"], help="what to measure")
+    parser.add_argument("what", choices=["sim", "detectors"], help="what to measure")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="detectors: traces per friction level and scene (default 34)")
     parser.add_argument("--json", action="store_true",
                         help="end with one JSON object on the last line")
     parser.add_argument("--runs", type=int, default=5, help="timed runs (median reported)")
@@ -121,6 +123,14 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _bench(args: argparse.Namespace) -> int:
     """Measure performance figures; see micropush.bench."""
+    if args.what == "detectors":
+        from micropush.bench.detectors import bench_detectors, format_report
+
+        report = bench_detectors(seeds=args.seeds or 34)
+        print(format_report(report))
+        if args.json:
+            print(json.dumps(report))
+        return EXIT_OK
     from micropush.bench.sim import bench_sim
 
     figures = bench_sim(runs=args.runs, duration=args.duration)

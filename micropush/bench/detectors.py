@@ -310,3 +310,26 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
         "traces": len(traces),
         "truth_events": {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS},
     }
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The figures as a plain table, one line per detector and event type."""
+    lines = [
+        f"traces: {report['traces']}, pushing: {report['pushing_minutes']:.1f} min, "
+        f"true events: {report['truth_events']}",
+        "physical bound p95 (ms): "
+        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items()),
+        f"{'detector':<16} {'event':<15} {'rate':>7} {'FA/min':>7} {'med ms':>7} "
+        f"{'p95 ms':>7}",
+    ]
+    for name, events in report["detectors"].items():
+        for event, f in events.items():
+            lines.append(
+                f"{name:<16} {event:<15} {f['detection_rate']:7.4f} "
+                f"{f['false_alarms_per_min']:7.3f} {f['delay_ms_median']:7.2f} "
+                f"{f['delay_ms_p95']:7.2f}"
+            )
+    for name, rate in report["samples_per_s"].items():
+        lines.append(f"{name}: {rate:.3g} samples/s over an array, "
+                     f"{report['streaming_samples_per_s'][name]:.3g} in 500-sample blocks")
+    return "\n".join(lines)

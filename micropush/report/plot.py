@@ -245,7 +245,7 @@ def envelope(
     pad = bins * k - n
     blocks = np.pad(y, (0, pad), mode="edge").reshape(bins, k)
     start = np.arange(bins) * k
-    lo = np.minimum(start + 0 * np.argmin(blocks, axis=1), n - 1)
+    lo = np.minimum(start + np.argmin(blocks, axis=1), n - 1)
     hi = np.minimum(start + np.argmax(blocks, axis=1), n - 1)
     index = np.column_stack([np.minimum(lo, hi), np.maximum(lo, hi)]).ravel()
     return t[index], y[index]
@@ -266,7 +266,8 @@ def _columns(
     k = math.ceil(n / columns)
     bins = math.ceil(n / k)
     blocks = np.pad(y, (0, bins * k - n), mode="edge").reshape(bins, k)
-    times = np.pad(np.asarray(t, dtype=float), (0, bins * k - n), mode="edge").reshape(bins, k)
+    times = np.pad(np.asarray(t, dtype=float), (0, bins * k - n), mode="edge")
+    times = times.reshape(bins, k)[:, :1]
     centre = 0.5 * (times[:, 0] + times[:, -1])
     return centre, blocks.min(axis=1), blocks.max(axis=1), blocks.mean(axis=1)
 
@@ -521,24 +522,18 @@ def _draw_state_rows(
 ) -> None:
     """One row per machine level: each state a coloured bar with its name inside."""
     t0, t1 = limits
-    char = max(t1 - t0, 1e-9) * 0.0075  # approximate width of one character, in time units
+    char = max(t1 - t0, 1e-9) * 0.0062  # approximate width of one 8 pt character
     for sp in spans:
         row = depth - 1 - sp.depth
         ax.add_patch(Rectangle((sp.start, row + 0.08), sp.end - sp.start, 0.84,
                                facecolor=colors[sp.state], edgecolor="white", lw=1.0))
         mid = 0.5 * (sp.start + sp.end)
-        if (sp.end - sp.start) > char * (len(sp.state) + 1):
+        if (sp.end - sp.start) > char * len(sp.state):
             ax.text(mid, row + 0.5, sp.state, ha="center", va="center", fontsize=8)
             continue
-        # Too narrow for its name: a smaller name beside it, kept inside the plot.
-        if sp.start - t0 < char * len(sp.state):
-            x, ha = sp.start, "left"
-        elif t1 - sp.end < char * len(sp.state):
-            x, ha = sp.end, "right"
-        else:
-            x, ha = mid, "center"
-        ax.text(x, row + 0.5, sp.state, ha=ha, va="center", fontsize=7, color="0.15",
-                bbox={"facecolor": colors[sp.state], "edgecolor": "none", "pad": 0.6})
+        # Too narrow for its name written along the bar: written across it, small.
+        ax.text(mid, row + 0.5, sp.state, ha="center", va="center", fontsize=6.5,
+                rotation=90, color="0.15")
     names = {}
     for sp in spans:
         names.setdefault(sp.depth, sp.machine.rsplit("/", 1)[-1])
@@ -699,12 +694,12 @@ def pose_figure(run: RunRecord) -> Figure | None:
         if col == 2:
             values = np.unwrap(values)
         tt, vv = envelope(t, values * scale)
-        ax.plot(tt, vv, color="#c26a00", lw=1.1, label="true", zorder=3)
+        ax.plot(tt, vv, color="#c26a00", lw=1.0, label="true", zorder=4)
         if have_cam:
             cam = cam_pose[:, col]
             cam = np.unwrap(cam) if col == 2 else cam
-            ax.plot(cam_t, cam * scale, ls="none", marker="o", ms=2.8, color=_MEASURED,
-                    alpha=0.8, label="camera estimate", zorder=4)
+            ax.plot(cam_t, cam * scale, ls="none", marker="o", ms=3.2, color=_MEASURED,
+                    alpha=0.7, mew=0, label="camera estimate", zorder=3)
         if target is not None:
             ax.axhline(target, color="k", ls=":", lw=1.0, label="goal", zorder=2)
         ax.set_ylabel(label)

@@ -179,7 +179,7 @@ def _level_run(x, st, a_fast, level, rising, hold_n, rearm):
         else:
             st[1] = 0.0
         if st[2] == 1.0:
-            if st[1] >= hold_n:
+            if st[1] > hold_n:
                 st[2] = 0.0
                 return i, f
         else:
@@ -220,24 +220,25 @@ def _fault_run(t, x, st, stall_n, stall_s):
     # st: last value, repeat count, last time, started
     for i in range(x.shape[0]):
         v = x[i]
-        if not math.isfinite(v):
-            return i, v, 0
-        if st[3] == 1.0:
-            if t[i] - st[2] > stall_s:
-                st[2] = t[i]
-                st[0] = v
-                st[1] = 0.0
-                return i, t[i] - st[2], 1
-            if v == st[0]:
-                st[1] += 1.0
-                if st[1] >= stall_n:
-                    st[1] = 0.0
-                    return i, v, 2
-            else:
-                st[1] = 0.0
-        st[0] = v
+        gap = t[i] - st[2]
+        started = st[3] == 1.0
         st[2] = t[i]
         st[3] = 1.0
+        if not math.isfinite(v):
+            st[1] = 0.0
+            return i, v, 0
+        if started and gap > stall_s:
+            st[0] = v
+            st[1] = 0.0
+            return i, gap, 1
+        if started and v == st[0]:
+            st[1] += 1.0
+            if st[1] >= stall_n:
+                st[1] = 0.0
+                return i, v, 2
+        else:
+            st[1] = 0.0
+        st[0] = v
     return -1, 0.0, 0
 
 
@@ -306,6 +307,7 @@ class RatioDetector(Detector):
                  tau_slow: float = 50e-3, ratio: float = 2.0, floor: float = 0.3e-6,
                  direction: str = "rising", arm_after: float = 0.0, refractory: float = 50e-3,
                  rearm: float = 0.8) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_slow", tau_slow > tau_fast, "must be > tau_fast")
         _check(name, "ratio", ratio > 1, "must be > 1")
@@ -331,9 +333,10 @@ class EnvelopeDetector(Detector):
     lifting its own reference."""
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, tau_fast: float = 0.3e-3,
-                 tau_envelope: float = 0.1, margin: float = 1.3, offset: float = 0.3e-6,
+                 tau_envelope: float = 0.3, margin: float = 1.15, offset: float = 0.2e-6,
                  floor: float = 0.3e-6, arm_after: float = 30e-3,
-                 refractory: float = 50e-3, delay: float = 5e-3) -> None:
+                 refractory: float = 0.5, delay: float = 5e-3) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_envelope", tau_envelope > 0, "must be > 0 s")
         _check(name, "delay", delay > 0, "must be > 0 s")
@@ -358,6 +361,7 @@ class CusumDetector(Detector):
                  tau_slow: float = 50e-3, drift: float = 0.5, limit: float = 10.0,
                  floor: float = 0.3e-6, direction: str = "rising", arm_after: float = 30e-3,
                  refractory: float = 50e-3) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_slow", tau_slow > tau_fast, "must be > tau_fast")
         _check(name, "drift", drift >= 0, "must be >= 0")
@@ -383,12 +387,13 @@ class LevelDetector(Detector):
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, level: float = 0.5e-6,
                  tau_fast: float = 0.2e-3, direction: str = "rising", hold: float = 0.0,
                  rearm: float = 0.5) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "level", level >= 0, "must be >= 0 N")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "hold", hold >= 0, "must be >= 0 s")
         _check(name, "direction", direction in ("rising", "falling"), "rising or falling")
         self.params = (_alpha(tau_fast, 1 / sample_rate_Hz), level, direction == "rising",
-                       max(1.0, round(hold * sample_rate_Hz)), rearm)
+                       float(round(hold * sample_rate_Hz)), rearm)
         super().__init__(name, event, sample_rate_Hz)
 
     def _initial_state(self) -> None:
@@ -405,8 +410,11 @@ class BreakAwayDetector(Detector):
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, tau_fast: float = 0.3e-3,
                  floor: float = 0.3e-6, drop: float = 0.2, arm_level: float = 1.0e-6) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
+        _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "drop", 0 < drop < 1, "must be between 0 and 1")
         _check(name, "floor", floor > 0, "must be > 0 N")
+        _check(name, "arm_level", arm_level >= 0, "must be >= 0 N")
         self.params = (_alpha(tau_fast, 1 / sample_rate_Hz), floor, drop, arm_level, 0.0)
         super().__init__(name, event, sample_rate_Hz)
 

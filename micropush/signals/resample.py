@@ -54,7 +54,7 @@ def _rate(field: str, value: float) -> Fraction:
 
 def _mean(values: list[float]) -> float:
     try:
-        total = float(np.sum(values))
+        total = math.fsum(values)
     except (OverflowError, ValueError):  # inf - inf, or an overflowing partial sum
         total = float(np.sum(values))
     return total / len(values)

@@ -69,12 +69,12 @@ class EnvelopeDetectorSpec(SpecModel):
     kind: Literal["envelope"] = "envelope"
     event: EventName = "obstacle"
     tau_fast: PositiveTime = "0.3 ms"
-    tau_envelope: PositiveTime = "100 ms"
-    margin: Annotated[float, Field(gt=1)] = 1.3
-    offset: Annotated[Force, Field(ge=0)] = "0.3 uN"
+    tau_envelope: PositiveTime = "300 ms"
+    margin: Annotated[float, Field(gt=1)] = 1.15
+    offset: Annotated[Force, Field(ge=0)] = "0.2 uN"
     floor: PositiveForce = "0.3 uN"
     arm_after: NonNegativeTime = "30 ms"
-    refractory: NonNegativeTime = "50 ms"
+    refractory: NonNegativeTime = "500 ms"
     delay: PositiveTime = "5 ms"
 
 

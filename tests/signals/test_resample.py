@@ -124,6 +124,16 @@ def test_means_match_a_direct_computation() -> None:
     assert list(frames) == list(range(15))
 
 
+def test_frame_sums_are_correctly_rounded() -> None:
+    # math.fsum: no cancellation error even when large samples cancel within a frame
+    x = np.zeros(1000)
+    x[:334:2] = 1e16
+    x[1:334:2] = -1e16
+    x[4] = 1e16 + 2.0  # the frame sums to exactly 2
+    _, means = frame_means(x, RATE_HZ, FRAME_HZ)
+    assert means[0] == 2.0 / 334
+
+
 def test_a_frame_completes_on_its_last_sample() -> None:
     avg = FrameAverager(RATE_HZ, FRAME_HZ)
     k, _ = avg.process(np.ones(333))
