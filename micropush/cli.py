@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -129,7 +130,7 @@ def _bench(args: argparse.Namespace) -> int:
         report = bench_detectors(seeds=args.seeds or 34)
         print(format_report(report))
         if args.json:
-            print(json.dumps(report))
+            print(json.dumps(_finite(report), allow_nan=False))
         return EXIT_OK
     from micropush.bench.sim import bench_sim
 
@@ -179,6 +180,17 @@ def _plot(args: argparse.Namespace) -> int:
     for path in plot_run(args.run_dir, args.out):
         print(path)
     return EXIT_OK
+
+
+def _finite(value: object) -> object:
+    """The value with NaN and infinities as None, so JSON output stays strict."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 # ---------------------------------------------------------------- registry

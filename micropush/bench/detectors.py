@@ -37,6 +37,7 @@ from micropush.signals.detectors import (
 FRICTION_SCALES = (0.5, 1.0, 1.5, 2.0, 2.5)
 SPEED = 0.2e-3
 EVENTS = ("contact", "obstacle", "loss_of_object", "break_away")
+LOSS_HOLD_S = 3e-3  # a separation shorter than this is part of a slip, not a loss
 
 
 @dataclass
@@ -130,15 +131,15 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
         truth["break_away"].append(float(t[k0 + after[0]]))
     if obstacle and state["met"] is not None:
         truth["obstacle"].append(state["met"])
-    hold = round(0.01 / rig.dt)
+    hold = round(LOSS_HOLD_S / rig.dt)
     if not obstacle:
-        # contact lost for good (not a micro-separation within a slip)
+        # every separation of the tip from the part that lasts (not the sub-millisecond
+        # separations within a slip)
         off = np.flatnonzero(~contact[k0:])
         for k in off:
             i = k0 + int(k)
             if contact[i - 1] and not np.any(contact[i : i + hold]):
                 truth["loss_of_object"].append(float(t[i]))
-                break
     end = t[-1]
     return Trace(t, f, ft, truth, (float(t[0]), float(t[k0])), (float(t[k0]), float(end)),
                  scale, obstacle)
@@ -177,7 +178,7 @@ def detector_sets(sample_rate_Hz: float) -> dict[str, dict[str, Callable[[], Det
             "obstacle": lambda: EnvelopeDetector("micropush", "obstacle", fs),
             "loss_of_object": lambda: LevelDetector("micropush", "loss_of_object", fs,
                                                     level=0.2e-6, direction="falling",
-                                                    hold=2e-3, tau_fast=0.2e-3),
+                                                    hold=3e-3, tau_fast=0.2e-3),
             "break_away": lambda: BreakAwayDetector("micropush", "break_away", fs),
         },
     }

@@ -35,6 +35,8 @@ def data_path(loc: Sequence[str | int], data: object) -> tuple[Path, bool]:
     for i, elem in enumerate(loc):
         if elem == "[key]":
             return tuple(path), True
+        if i < len(loc) - 1 and isinstance(node, dict) and node.get("kind") == elem:
+            continue  # the discriminated union's tag, even where a field shares its name
         if _has(node, elem):
             node = node[elem]
             path.append(elem)

@@ -1,0 +1,59 @@
+"""Bad detector configuration in YAML: one located line and exit 2 (issue: bad input)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from micropush.cli import main
+
+HEAD = [
+    "name: bad",
+    "workpiece:",
+    "  shape:",
+    '    rectangle: {width: "500 um", height: "500 um"}',
+    "run:",
+    "  use: approach_push_retract",
+    "detectors:",
+    "  obstacle:",
+]
+
+
+def check(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: list[str],
+          line: int, column: int, field: str, words: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("\n".join(HEAD + body) + "\n")
+    status = main(["validate", str(path)])
+    out = capsys.readouterr()
+    assert status == 2
+    assert "Traceback" not in out.out + out.err
+    lines = out.out.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"{path}:{line}:{column}: {field}: "), lines[0]
+    assert words in lines[0]
+
+
+@pytest.mark.parametrize(
+    ("body", "line", "column", "field", "words"),
+    [
+        (["    kind: ratio", '    tau_fast: "0 ms"'], 10, 15, "detectors.obstacle.tau_fast",
+         "positive"),
+        (["    kind: ratio", "    ratio: 1.0"], 10, 12, "detectors.obstacle.ratio",
+         "> 1"),
+        (["    kind: threshold", '    threshold: "-1 uN"'], 10, 16,
+         "detectors.obstacle.threshold", "negative"),
+        (["    kind: median"], 9, 11, "detectors.obstacle.kind", "median"),
+        (["    kind: envelope", '    offset: "2 um"'], 10, 13, "detectors.obstacle.offset",
+         "force"),
+        (["    kind: level", "    level: 0.3"], 10, 12, "detectors.obstacle.level", "unit"),
+        (["    kind: cusum", "    direction: sideways"], 10, 16,
+         "detectors.obstacle.direction", "rising"),
+    ],
+    ids=["tau<=0", "ratio<=1", "negative threshold", "unknown kind", "wrong dimension",
+         "bare number", "bad direction"],
+)
+def test_bad_detector_config(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             body: list[str], line: int, column: int, field: str,
+                             words: str) -> None:
+    check(tmp_path, capsys, body, line, column, field, words)
