@@ -81,8 +81,9 @@ limits:
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
-# force 15 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago. Loss: the
-# force below 0.2 uN for 2 ms. Break-away: a 20 % drop from the peak after contact.
+# force 15 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago.
+# Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
+# drop from the peak after contact.
 detectors:
   contact:
     kind: level
@@ -103,9 +104,10 @@ detectors:
   loss_of_object:
     kind: level
     event: loss_of_object
-    level: "0.2 uN"
+    level: "0.12 uN"
+    tau_fast: "0.2 ms"
     direction: falling
-    hold: "2 ms"
+    hold: "1 ms"
   break_away:
     kind: break_away
     event: break_away

@@ -11,7 +11,11 @@ The physical bound of an event is how long after the true event the noise-free f
 first passes the highest level the same pushing reaches without it: the 99.99th
 percentile of the sensor noise for contact, of the pushing force (stick-slip and
 break-away peaks) at the same friction level for an obstacle. No detector can be
-faster at that false-alarm rate.
+faster at that false-alarm rate. A loss of the object is due from the moment the true
+force has fallen below the sensor noise for good (where the tip unloads gradually
+before it leaves the part, the sensor cannot tell the last micro-newtons of contact
+from none), and at the latest when the contact ends; a negative delay is a detection
+in that interval.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ class Trace:
     pushing: tuple[float, float]
     scale: float
     obstacle_scene: bool
+    loss_from: list[float] = field(default_factory=list)
 
 
 def _scene(experiment: Any, scale: float, gap: float | None, seed: int) -> Any:
@@ -140,9 +145,17 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
             i = k0 + int(k)
             if contact[i - 1] and not np.any(contact[i : i + hold]):
                 truth["loss_of_object"].append(float(t[i]))
+    # Where the tip unloads gradually before it leaves, the sensor cannot tell contact
+    # from none once the true force is below the noise: from then on a loss is due.
+    noise = float(np.max(np.abs(f[t < t[k0] - 0.005]))) if k0 > 100 else 0.0
+    loss_from = []
+    for tl in truth["loss_of_object"]:
+        k = int(np.searchsorted(t, tl))
+        above = np.flatnonzero(ft[k0:k] >= noise)
+        loss_from.append(float(t[k0 + above[-1] + 1]) if len(above) else tl)
     end = t[-1]
     return Trace(t, f, ft, truth, (float(t[0]), float(t[k0])), (float(t[k0]), float(end)),
-                 scale, obstacle)
+                 scale, obstacle, loss_from)
 
 
 # -------------------------------------------------------------------- detector sets
@@ -177,8 +190,8 @@ def detector_sets(sample_rate_Hz: float) -> dict[str, dict[str, Callable[[], Det
                                              tau_fast=0.2e-3),
             "obstacle": lambda: EnvelopeDetector("micropush", "obstacle", fs),
             "loss_of_object": lambda: LevelDetector("micropush", "loss_of_object", fs,
-                                                    level=0.2e-6, direction="falling",
-                                                    hold=3e-3, tau_fast=0.2e-3),
+                                                    level=0.12e-6, direction="falling",
+                                                    hold=1e-3, tau_fast=0.2e-3),
             "break_away": lambda: BreakAwayDetector("micropush", "break_away", fs),
         },
     }
@@ -222,11 +235,13 @@ def score_trace(trace: Trace, event: str, det: Detector, score: Score,
         sel &= trace.t >= trace.pushing[0]
     found = [e.t for e in det.detect(trace.t[sel], trace.force[sel])]
     truths = trace.truth[event]
+    earliest = trace.loss_from if event == "loss_of_object" else truths
     score.truths += len(truths)
     used = set()
-    for tt in truths:
+    for tt, te in zip(truths, earliest, strict=True):
+        lo = min(tt - before, te)
         match = next((i for i, td in enumerate(found)
-                      if i not in used and tt - before <= td <= tt + within), None)
+                      if i not in used and lo <= td <= tt + within), None)
         if match is not None:
             used.add(match)
             score.hits += 1

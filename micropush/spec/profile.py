@@ -135,7 +135,7 @@ def _default_detectors() -> dict[str, DetectorSpec]:
         "contact": LevelDetectorSpec(event="contact"),
         "obstacle": EnvelopeDetectorSpec(event="obstacle"),
         "loss_of_object": LevelDetectorSpec(
-            event="loss_of_object", level="0.2 uN", direction="falling", hold="2 ms"
+            event="loss_of_object", level="0.12 uN", direction="falling", hold="1 ms"
         ),
         "break_away": BreakAwayDetectorSpec(),
     }
