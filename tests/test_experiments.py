@@ -40,3 +40,17 @@ def test_meeting_the_reference_part_steps_the_force(tmp_path: Path) -> None:
     both = float(np.mean(force[meet + 1000 : meet + 3000]))
     assert 1.0e-6 < alone < 4.0e-6
     assert 10e-6 < both < 25e-6
+
+
+def test_the_obstacle_detector_stops_the_push_before_the_reference_moves(
+    tmp_path: Path,
+) -> None:
+    result = _run(ROOT / "experiments" / "push_until_obstacle.yaml", tmp_path / "run")
+    sig = read_signals(tmp_path / "run")
+    met = float(sig["t"][int(np.argmax(sig["obstacle"] > 0))])
+    from micropush.report import read_events
+
+    stop = next(e for e in read_events(tmp_path / "run") if e["type"] == "obstacle")
+    assert 0.0 < stop["t"] - met < 0.03
+    # stopped while the force is still far below what moving the reference takes
+    assert result.summary.max_force_uN < 10.0

@@ -42,6 +42,7 @@ FRICTION_SCALES = (0.5, 1.0, 1.5, 2.0, 2.5)
 SPEED = 0.2e-3
 EVENTS = ("contact", "obstacle", "loss_of_object", "break_away")
 LOSS_HOLD_S = 3e-3  # a separation shorter than this is part of a slip, not a loss
+ARMED_AFTER_S = 30e-3  # the obstacle envelope detector's default arming time
 
 
 @dataclass
@@ -249,8 +250,13 @@ def score_trace(trace: Trace, event: str, det: Detector, score: Score,
     score.false_alarms += len(found) - len(used)
 
 
-def physical_bounds(traces: list[Trace]) -> dict[str, list[float]]:
-    """Per-event bounds (ms) from the noise-free force (see the module docstring)."""
+def physical_bounds(traces: list[Trace], after_contact: float = 0.0) -> dict[str, list[float]]:
+    """Per-event bounds (ms) from the noise-free force (see the module docstring).
+
+    With ``after_contact`` (s) the pushing levels are taken only from that long after
+    contact on: the bound for a detector that is armed only then (it never has to
+    rise above the break-away peak).
+    """
     out: dict[str, list[float]] = {"contact": [], "obstacle": []}
     noise = np.concatenate([tr.force[tr.t < tr.approach[1] - 0.005] for tr in traces])
     level_c = float(np.percentile(np.abs(noise), 99.99))
@@ -258,6 +264,7 @@ def physical_bounds(traces: list[Trace]) -> dict[str, list[float]]:
     for tr in traces:
         if not tr.obstacle_scene:
             lo, hi = tr.pushing
+            lo += after_contact
             free.setdefault(tr.scale, []).append(tr.force_true[(tr.t >= lo) & (tr.t <= hi)])
     level_o = {s: float(np.percentile(np.concatenate(v), 99.99)) for s, v in free.items()}
     for tr in traces:
@@ -270,6 +277,17 @@ def physical_bounds(traces: list[Trace]) -> dict[str, list[float]]:
             if len(k):
                 out["obstacle"].append((tr.t[k[0]] - to) * 1e3)
     return out
+
+
+def _per_sample_rate(factory: Callable[[], Detector], n: int = 20_000) -> float:
+    """Samples per second when the host hands the detector one sample per call."""
+    t = np.arange(n) * 1e-4
+    x = 2e-6 + 0.5e-6 * np.random.default_rng(1).standard_normal(n)
+    det = factory()
+    t0 = time.perf_counter()
+    for i in range(n):
+        det.process(t[i : i + 1], x[i : i + 1])
+    return n / (time.perf_counter() - t0)
 
 
 def _throughput(factory: Callable[[], Detector], n: int = 1_000_000,
@@ -314,11 +332,16 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
         batch, stream = zip(*(_throughput(f) for f in factories.values()), strict=True)
         speeds[name] = {"batch": float(min(batch)), "streaming": float(min(stream))}
     bounds = physical_bounds(traces)
+    armed = physical_bounds(traces, after_contact=ARMED_AFTER_S)
+    per_sample = {n: min(_per_sample_rate(f) for f in fs.values()) for n, fs in sets.items()}
     return {
         "paper": "paper_ratio",
         "best": "micropush",
         "bound_ms": {e: float(np.percentile(v, 95)) if v else math.nan
                      for e, v in bounds.items()},
+        "bound_armed_ms": {e: float(np.percentile(v, 95)) if v else math.nan
+                           for e, v in armed.items()},
+        "per_sample_calls_per_s": per_sample,
         "detectors": results,
         "samples_per_s": {n: s["batch"] for n, s in speeds.items()},
         "streaming_samples_per_s": {n: s["streaming"] for n, s in speeds.items()},
@@ -334,7 +357,9 @@ def format_report(report: dict[str, Any]) -> str:
         f"traces: {report['traces']}, pushing: {report['pushing_minutes']:.1f} min, "
         f"true events: {report['truth_events']}",
         "physical bound p95 (ms): "
-        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items()),
+        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items())
+        + "; armed 30 ms after contact: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_armed_ms"].items()),
         f"{'detector':<16} {'event':<15} {'rate':>7} {'FA/min':>7} {'med ms':>7} "
         f"{'p95 ms':>7}",
     ]
@@ -347,5 +372,6 @@ def format_report(report: dict[str, Any]) -> str:
             )
     for name, rate in report["samples_per_s"].items():
         lines.append(f"{name}: {rate:.3g} samples/s over an array, "
-                     f"{report['streaming_samples_per_s'][name]:.3g} in 500-sample blocks")
+                     f"{report['streaming_samples_per_s'][name]:.3g} in 500-sample blocks, "
+                     f"{report['per_sample_calls_per_s'][name]:.3g} one sample per call")
     return "\n".join(lines)
