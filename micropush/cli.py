@@ -115,6 +115,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("what", choices=["sim", "detectors"], help="what to measure")
     parser.add_argument("--seeds", type=int, default=None,
                         help="detectors: traces per friction level and scene (default 34)")
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="detectors: first seed of the traces (default 0)")
     parser.add_argument("--json", action="store_true",
                         help="end with one JSON object on the last line")
     parser.add_argument("--runs", type=int, default=5, help="timed runs (median reported)")
@@ -127,7 +129,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what == "detectors":
         from micropush.bench.detectors import bench_detectors, format_report
 
-        report = bench_detectors(seeds=args.seeds or 34)
+        report = bench_detectors(seeds=args.seeds or 34, first_seed=args.first_seed)
         print(format_report(report))
         if args.json:
             print(json.dumps(_finite(report), allow_nan=False))

@@ -310,14 +310,16 @@ def _throughput(factory: Callable[[], Detector], n: int = 1_000_000,
 
 
 def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES,
-                    experiment: Any = None, profile: Any = None) -> dict[str, Any]:
+                    experiment: Any = None, profile: Any = None,
+                    first_seed: int = 0) -> dict[str, Any]:
     """Simulate, detect and score; returns the figures (see the module docstring)."""
     if experiment is None or profile is None:
         from micropush.bench.sim import _scene as builtin
 
         experiment, profile = builtin()
     traces = [make_trace(experiment, profile, seed, scale, obstacle)
-              for scale in scales for seed in range(seeds) for obstacle in (False, True)]
+              for scale in scales for seed in range(first_seed, first_seed + seeds)
+              for obstacle in (False, True)]
     minutes = sum(tr.pushing[1] - tr.pushing[0] for tr in traces) / 60.0
     sets = detector_sets(float(profile.sample_rate))
     results: dict[str, dict[str, dict[str, float]]] = {}
