@@ -81,7 +81,8 @@ limits:
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
-# force 15 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago.
+# force 12 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago,
+# for 2 ms.
 # Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
 # drop from the peak after contact.
 detectors:
@@ -95,12 +96,13 @@ detectors:
     event: obstacle
     tau_fast: "0.3 ms"
     tau_envelope: "300 ms"
-    margin: 1.15
+    margin: 1.12
     offset: "0.2 uN"
     floor: "0.3 uN"
     arm_after: "30 ms"
     refractory: "500 ms"
     delay: "5 ms"
+    hold: "2 ms"
   loss_of_object:
     kind: level
     event: loss_of_object

@@ -99,9 +99,11 @@ def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n
 
 
 @njit(cache=True)
-def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, delay_n):
+def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, delay_n,
+                  hold_n):
     # st: fast, envelope, above_floor_count, refractory_left, started, ring position,
-    #     then delay_n past envelope values (the envelope as it was delay_n samples ago)
+    #     samples above the level so far, then delay_n past envelope values (the
+    #     envelope as it was delay_n samples ago)
     for i in range(x.shape[0]):
         v = x[i]
         if st[4] == 0.0:
@@ -109,13 +111,13 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
             st[1] = v
             st[4] = 1.0
             for j in range(delay_n):
-                st[6 + j] = v
+                st[7 + j] = v
         st[0] += a_fast * (v - st[0])
         f = st[0]
         pos = int(st[5])
-        past = st[6 + pos]
+        past = st[7 + pos]
         st[1] = max(f, st[1] * decay)
-        st[6 + pos] = st[1]
+        st[7 + pos] = st[1]
         st[5] = (pos + 1) % delay_n
         if f > floor:
             st[2] += 1.0
@@ -126,8 +128,13 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
             st[3] -= 1.0
             continue
         if st[2] >= arm_n and f > margin * past + offset:
-            st[3] = refr_n
-            return i, f / max(past, floor)
+            st[6] += 1.0
+            if st[6] > hold_n:
+                st[6] = 0.0
+                st[3] = refr_n
+                return i, f / max(past, floor)
+        else:
+            st[6] = 0.0
     return -1, 0.0
 
 
@@ -333,21 +340,23 @@ class EnvelopeDetector(Detector):
     lifting its own reference."""
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, tau_fast: float = 0.3e-3,
-                 tau_envelope: float = 0.3, margin: float = 1.15, offset: float = 0.2e-6,
+                 tau_envelope: float = 0.3, margin: float = 1.12, offset: float = 0.2e-6,
                  floor: float = 0.3e-6, arm_after: float = 30e-3,
-                 refractory: float = 0.5, delay: float = 5e-3) -> None:
+                 refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_envelope", tau_envelope > 0, "must be > 0 s")
         _check(name, "delay", delay > 0, "must be > 0 s")
+        _check(name, "hold", hold >= 0, "must be >= 0 s")
         self._delay_n = max(1, round(delay * sample_rate_Hz))
-        self._state_size = 6 + self._delay_n
+        self._state_size = 7 + self._delay_n
         _check(name, "margin", margin > 1, "must be > 1")
         _check(name, "offset", offset >= 0, "must be >= 0 N")
         _check(name, "floor", floor > 0, "must be > 0 N")
         dt = 1 / sample_rate_Hz
         self.params = (_alpha(tau_fast, dt), math.exp(-dt / tau_envelope), margin, offset, floor,
-                       arm_after * sample_rate_Hz, refractory * sample_rate_Hz, self._delay_n)
+                       arm_after * sample_rate_Hz, refractory * sample_rate_Hz, self._delay_n,
+                       float(round(hold * sample_rate_Hz)))
         super().__init__(name, event, sample_rate_Hz)
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:

@@ -70,12 +70,13 @@ class EnvelopeDetectorSpec(SpecModel):
     event: EventName = "obstacle"
     tau_fast: PositiveTime = "0.3 ms"
     tau_envelope: PositiveTime = "300 ms"
-    margin: Annotated[float, Field(gt=1)] = 1.15
+    margin: Annotated[float, Field(gt=1)] = 1.12
     offset: Annotated[Force, Field(ge=0)] = "0.2 uN"
     floor: PositiveForce = "0.3 uN"
     arm_after: NonNegativeTime = "30 ms"
     refractory: NonNegativeTime = "500 ms"
     delay: PositiveTime = "5 ms"
+    hold: NonNegativeTime = "2 ms"
 
 
 class CusumDetectorSpec(SpecModel):
