@@ -381,7 +381,7 @@ def test_envelope_fires_when_a_ramp_rises_above_margin_times_earlier_peaks() -> 
     # 1.5 UN/ms from the bottom of a stick: 0.15 UN per sample
     x[k_ramp:] = 1 * UN + 0.15 * UN * np.arange(1, n - k_ramp + 1)
     det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=1.3, offset=0.3 * UN,
-                           tau_envelope=0.1)
+                           tau_envelope=0.1, hold=0.0)
     events = det.detect(times(n), x)
     assert events, "no obstacle event on a 1.5 UN/ms ramp from a 2 UN sawtooth"
     ev = events[0]
@@ -400,7 +400,7 @@ def test_envelope_without_its_delay_the_ramp_would_lift_its_reference() -> None:
     x = sawtooth(n, seed=2)
     x[k_ramp:] = 1 * UN + 0.15 * UN * np.arange(1, n - k_ramp + 1)
     det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, delay=DT, margin=1.3,
-                           offset=0.3 * UN, tau_envelope=0.1)
+                           offset=0.3 * UN, tau_envelope=0.1, hold=0.0)
     assert [e for e in det.detect(times(n), x) if e.sample >= k_ramp] == []
 
 
@@ -699,3 +699,20 @@ def test_bad_sample_rate_is_a_config_error(cls: type[Detector], rate: float) -> 
 @pytest.mark.parametrize("cls", CLASSES, ids=[c.__name__ for c in CLASSES])
 def test_default_parameters_are_valid(cls: type[Detector]) -> None:
     make(cls)
+
+
+def test_envelope_hold_needs_the_force_above_the_level_that_long() -> None:
+    n, k = 6000, 5000
+    base = np.full(n, 2 * UN)
+    short = base.copy()
+    short[k : k + 10] = 4 * UN  # 1 ms above the level: shorter than the 2 ms hold
+    longer = base.copy()
+    longer[k:] = 4 * UN
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=2e-3)
+    assert det.detect(times(n), short) == []
+    det.reset()
+    sustained = det.detect(times(n), longer)
+    det0 = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=0.0)
+    immediate = det0.detect(times(n), longer)
+    assert len(sustained) == 1 and len(immediate) == 1
+    assert sustained[0].sample - immediate[0].sample == 20
