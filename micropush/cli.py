@@ -136,11 +136,15 @@ def _bench(args: argparse.Namespace) -> int:
         return EXIT_OK
     from micropush.bench.sim import bench_sim
 
-    figures = bench_sim(runs=args.runs, duration=args.duration)
+    return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
+
+
+def _print_figures(figures: dict[str, object], as_json: bool) -> int:
+    """One ``key: value`` line per figure; with ``as_json`` a last line of strict JSON."""
     for key, value in figures.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
-    if args.json:
-        print(json.dumps(figures))
+    if as_json:
+        print(json.dumps(_finite(figures), allow_nan=False))
     return EXIT_OK
 
 
@@ -158,12 +162,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     """Reproduce a paper result on the simulated profile and print its figures."""
     from micropush.bench.pushes import reproduce_forces
 
-    figures = reproduce_forces(seeds=args.seeds)
-    for key, value in figures.items():
-        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
-    if args.json:
-        print(json.dumps(figures))
-    return EXIT_OK
+    return _print_figures(reproduce_forces(seeds=args.seeds), args.json)
 
 
 # ---------------------------------------------------------------- plot

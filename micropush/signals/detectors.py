@@ -34,7 +34,7 @@ faster meanwhile): the break-away peak that follows every contact is not an obst
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -249,6 +249,24 @@ def _fault_run(t, x, st, stall_n, stall_s):
     return -1, 0.0, 0
 
 
+def detect_all(
+    process: Callable[[np.ndarray, np.ndarray], Event | None], t: ArrayLike, force: ArrayLike
+) -> list[Event]:
+    """Every event of a streaming ``process`` over whole arrays, samples numbered from 0:
+    after each event, carry on with the samples after it."""
+    tt = np.asarray(t, dtype=float)
+    x = np.asarray(force, dtype=float)
+    out: list[Event] = []
+    start = 0
+    while start < len(x):
+        ev = process(tt[start:], x[start:])
+        if ev is None:
+            break
+        out.append(Event(ev.type, ev.t, ev.detector, ev.value, start + ev.sample))
+        start += ev.sample + 1
+    return out
+
+
 class Detector:
     """Base: streaming detection of one event type on a force signal."""
 
@@ -294,17 +312,7 @@ class Detector:
 
     def detect(self, t: ArrayLike, force: ArrayLike) -> list[Event]:
         """Every event over the arrays (the batch form of :meth:`process`)."""
-        tt = np.asarray(t, dtype=float)
-        x = np.asarray(force, dtype=float)
-        out: list[Event] = []
-        start = 0
-        while start < len(x):
-            ev = self.process(tt[start:], x[start:])
-            if ev is None:
-                break
-            out.append(Event(ev.type, ev.t, ev.detector, ev.value, start + ev.sample))
-            start += ev.sample + 1
-        return out
+        return detect_all(self.process, t, force)
 
 
 class RatioDetector(Detector):
@@ -431,13 +439,6 @@ class BreakAwayDetector(Detector):
         return _break_run(x, self._st, *self.params)
 
 
-@dataclass(frozen=True)
-class _FaultKind:
-    nonfinite: int = 0
-    silent: int = 1
-    stalled: int = 2
-
-
 class FaultDetector(Detector):
     """Non-finite samples, a stalled (repeating) or silent sensor for ``stall`` s."""
 
@@ -466,4 +467,5 @@ __all__ = [
     "FaultDetector",
     "LevelDetector",
     "RatioDetector",
+    "detect_all",
 ]

@@ -38,17 +38,9 @@ class ThresholdDetector:
 
     def detect(self, t: ArrayLike, force: ArrayLike) -> list[Event]:
         """Every event over the arrays (the batch form of :meth:`process`)."""
-        tt = np.asarray(t, dtype=float)
-        x = np.asarray(force, dtype=float)
-        out: list[Event] = []
-        start = 0
-        while start < len(x):
-            ev = self.process(tt[start:], x[start:])
-            if ev is None:
-                break
-            out.append(Event(ev.type, ev.t, ev.detector, ev.value, start + ev.sample))
-            start += ev.sample + 1
-        return out
+        from micropush.signals.detectors import detect_all
+
+        return detect_all(self.process, t, force)
 
     def process(self, t: ArrayLike, force: ArrayLike) -> Event | None:
         """First event in the block (times t in s, forces in N).
