@@ -55,23 +55,29 @@ def _alpha(tau: float, dt: float) -> float:
     return 1.0 - math.exp(-dt / tau)
 
 
+@njit(cache=True, inline="always")
+def _fast_slow(st, v, a_fast, a_slow, a_pre, arm_n, floor):
+    """One sample of the fast and slow low-passes (st[0], st[1]) and of the count of
+    samples above ``floor`` (st[3]); st[5] marks a started filter. While disarmed the
+    mean settles faster (``a_pre``), so it is the new level when the detector arms."""
+    if st[5] == 0.0:
+        st[0] = v
+        st[1] = v
+        st[5] = 1.0
+    st[0] += a_fast * (v - st[0])
+    st[1] += (a_slow if st[3] >= arm_n else a_pre) * (v - st[1])
+    if st[0] > floor:
+        st[3] += 1.0
+    else:
+        st[3] = 0.0
+
+
 @njit(cache=True)
 def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n, rearm):
     # st: fast, slow, armed(0/1), above_floor_count, refractory_left, started(0/1)
     for i in range(x.shape[0]):
-        v = x[i]
-        if st[5] == 0.0:
-            st[0] = v
-            st[1] = v
-            st[5] = 1.0
-        st[0] += a_fast * (v - st[0])
-        # while disarmed the mean settles faster, so it is the new level when arming
-        st[1] += (a_slow if st[3] >= arm_n else a_pre) * (v - st[1])
+        _fast_slow(st, x[i], a_fast, a_slow, a_pre, arm_n, floor)
         ref = max(st[1], floor)
-        if st[0] > floor:
-            st[3] += 1.0
-        else:
-            st[3] = 0.0
         if st[4] > 0.0:
             st[4] -= 1.0
             continue
@@ -142,17 +148,7 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
 def _cusum_run(x, st, a_fast, a_slow, a_pre, drift, limit, floor, sign, arm_n, refr_n):
     # st: fast, slow, sum, above_floor_count, refractory_left, started
     for i in range(x.shape[0]):
-        v = x[i]
-        if st[5] == 0.0:
-            st[0] = v
-            st[1] = v
-            st[5] = 1.0
-        st[0] += a_fast * (v - st[0])
-        st[1] += (a_slow if st[3] >= arm_n else a_pre) * (v - st[1])
-        if st[0] > floor:
-            st[3] += 1.0
-        else:
-            st[3] = 0.0
+        _fast_slow(st, x[i], a_fast, a_slow, a_pre, arm_n, floor)
         if st[4] > 0.0:
             st[4] -= 1.0
             st[2] = 0.0
