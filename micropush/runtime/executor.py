@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from micropush.errors import ConfigError, Issue, RunError, SafetyViolation
+from micropush.errors import ConfigError, Issue, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
 from micropush.runtime.safety import Supervisor
@@ -344,4 +344,4 @@ _KINDS: dict[str, Callable[[str, str, float, dict[str, Any]], Any]] = {
 }
 
 
-__all__ = ["Abort", "Executor", "Outcome", "RunError", "build_detectors"]
+__all__ = ["Abort", "Executor", "Outcome", "build_detectors"]
