@@ -82,7 +82,9 @@ limits:
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
 # force 12 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago,
-# for 2 ms.
+# for 2 ms; or the stick-slip stopping (no slip drop for 4 usual intervals) while the
+# force stands 40 % above its mean: a part turning against an obstacle it met with one
+# corner.
 # Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
 # drop from the peak after contact.
 detectors:
@@ -103,6 +105,11 @@ detectors:
     refractory: "500 ms"
     delay: "5 ms"
     hold: "2 ms"
+    tau_mean: "50 ms"
+    calm: 4.0
+    calm_drop: 0.2
+    calm_above: 1.4
+    calm_min: "2 ms"
   loss_of_object:
     kind: level
     event: loss_of_object

@@ -58,6 +58,7 @@ class Trace:
     scale: float
     obstacle_scene: bool
     loss_from: list[float] = field(default_factory=list)
+    straight_end: float = math.inf
 
 
 def _scene(experiment: Any, scale: float, gap: float | None, seed: int) -> Any:
@@ -101,6 +102,7 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
     tare_blk = rig.step(200)
     tare = float(np.mean(tare_blk.force))
     blocks = []
+    straight_end = math.inf
     state = {"touched": None, "met": None}
 
     def watch(b: Any) -> bool:
@@ -118,6 +120,7 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
     else:
         rig.move((0.0, y0 + 50e-6 + 250e-6), SPEED)
         blocks += _collect(rig, watch)
+        straight_end = rig.time
         x, y = rig.position()
         rig.move((x + 320e-6, y), SPEED)
         blocks += _collect(rig, lambda b: False)
@@ -156,7 +159,7 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
         loss_from.append(float(t[k0 + above[-1] + 1]) if len(above) else tl)
     end = t[-1]
     return Trace(t, f, ft, truth, (float(t[0]), float(t[k0])), (float(t[k0]), float(end)),
-                 scale, obstacle, loss_from)
+                 scale, obstacle, loss_from, straight_end)
 
 
 # -------------------------------------------------------------------- detector sets
@@ -221,8 +224,12 @@ class Score:
 
 
 def _window(trace: Trace, event: str) -> tuple[float, float]:
+    """When a detector for ``event`` is armed, as the runtime arms it for a move."""
     if event == "contact":
         return trace.t[0], trace.approach[1] + 0.1
+    if event == "obstacle":
+        # the straight push; the sideways move that ends a free trace is another move
+        return trace.pushing[0], min(trace.pushing[1], trace.straight_end)
     return trace.pushing
 
 
@@ -321,6 +328,11 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
               for scale in scales for seed in range(first_seed, first_seed + seeds)
               for obstacle in (False, True)]
     minutes = sum(tr.pushing[1] - tr.pushing[0] for tr in traces) / 60.0
+    armed_minutes = {
+        e: sum(_window(tr, e)[1] - max(_window(tr, e)[0], tr.pushing[0]) for tr in traces) / 60
+        for e in EVENTS if e != "contact"
+    }
+    armed_minutes["contact"] = minutes
     sets = detector_sets(float(profile.sample_rate))
     results: dict[str, dict[str, dict[str, float]]] = {}
     speeds: dict[str, dict[str, float]] = {}
@@ -330,7 +342,7 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
             score = Score()
             for tr in traces:
                 score_trace(tr, event, make(), score)
-            results[name][event] = score.figures(minutes)
+            results[name][event] = score.figures(armed_minutes[event])
         batch, stream = zip(*(_throughput(f) for f in factories.values()), strict=True)
         speeds[name] = {"batch": float(min(batch)), "streaming": float(min(stream))}
     bounds = physical_bounds(traces)
@@ -348,6 +360,7 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
         "samples_per_s": {n: s["batch"] for n, s in speeds.items()},
         "streaming_samples_per_s": {n: s["streaming"] for n, s in speeds.items()},
         "pushing_minutes": minutes,
+        "armed_minutes": armed_minutes,
         "traces": len(traces),
         "truth_events": {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS},
     }

@@ -217,6 +217,10 @@ class Executor:
         x, y = self.rig.position()
         distance = math.hypot(target[0] - x, target[1] - y)
         duration = self.rig.move(target, speed)
+        for d in self.detectors.values():
+            new_move = getattr(d, "new_move", None)
+            if new_move is not None:
+                new_move()
         timeout = self.rig.time + 2.0 * duration + 1.0
         while True:
             arrival = self.rig.samples_to_target()

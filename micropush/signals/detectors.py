@@ -106,34 +106,63 @@ def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n
 
 @njit(cache=True)
 def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, delay_n,
-                  hold_n):
+                  hold_n, a_mean, calm_k, calm_drop, calm_above, calm_min_n):
     # st: fast, envelope, above_floor_count, refractory_left, started, ring position,
-    #     samples above the level so far, then delay_n past envelope values (the
-    #     envelope as it was delay_n samples ago)
+    #     samples above the level so far, mean, peak since the last slip drop, samples
+    #     since that drop, mean interval between drops; then delay_n past envelope
+    #     values (the envelope as it was delay_n samples ago)
     for i in range(x.shape[0]):
         v = x[i]
         if st[4] == 0.0:
             st[0] = v
             st[1] = v
             st[4] = 1.0
+            st[7] = v
+            st[8] = v
+            st[10] = 10.0
             for j in range(delay_n):
-                st[7 + j] = v
+                st[_RING + j] = v
         st[0] += a_fast * (v - st[0])
         f = st[0]
         pos = int(st[5])
-        past = st[7 + pos]
+        past = st[_RING + pos]
         st[1] = max(f, st[1] * decay)
-        st[7 + pos] = st[1]
+        st[_RING + pos] = st[1]
         st[5] = (pos + 1) % delay_n
         if f > floor:
             st[2] += 1.0
         else:
             st[2] = 0.0
+            st[8] = f
+            st[9] = 0.0
             continue
+        armed = st[2] >= arm_n
+        # slip drops: the stick-slip that free pushing always shows
+        if f > st[8]:
+            st[8] = f
+        if f < st[8] - calm_drop * st[7]:
+            if armed:
+                st[10] += 0.05 * (st[9] - st[10])
+            st[8] = f
+            st[9] = 0.0
+        else:
+            st[9] += 1.0
+        if not armed:
+            st[7] += 0.02 * (v - st[7])
+            continue
+        calm = (calm_k > 0.0 and st[9] > max(calm_k * st[10], calm_min_n)
+                and f > calm_above * st[7])
+        if not calm:
+            st[7] += a_mean * (v - st[7])
         if st[3] > 0.0:
             st[3] -= 1.0
             continue
-        if st[2] >= arm_n and f > margin * past + offset:
+        if calm:
+            st[3] = refr_n
+            st[6] = 0.0
+            st[9] = 0.0
+            return i, f / max(st[7], floor)
+        if f > margin * past + offset:
             st[6] += 1.0
             if st[6] > hold_n:
                 st[6] = 0.0
@@ -142,6 +171,9 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
         else:
             st[6] = 0.0
     return -1, 0.0
+
+
+_RING = 11
 
 
 @njit(cache=True)
@@ -286,6 +318,9 @@ class Detector:
     def _initial_state(self) -> None:
         """Set the state that differs from zeros at a reset."""
 
+    def new_move(self) -> None:
+        """A new move begins: forget what depends on the stage's motion (default: none)."""
+
     def snapshot(self) -> np.ndarray:
         return self._st.copy()
 
@@ -340,28 +375,48 @@ class RatioDetector(Detector):
 
 class EnvelopeDetector(Detector):
     """Fast force above ``margin`` x the decaying envelope of the peaks before the last
-    ``delay`` s, plus ``offset`` (N). The delay keeps a rising obstacle force from
-    lifting its own reference."""
+    ``delay`` s, plus ``offset`` (N), for ``hold`` s. The delay keeps a rising obstacle
+    force from lifting its own reference.
+
+    With ``calm`` > 0 it also fires when the stick-slip stops while the force stands
+    above ``calm_above`` x its mean: no slip drop (a fall by ``calm_drop`` x the mean)
+    for ``calm`` x the usual interval between drops (at least ``calm_min`` s). A part
+    that meets an obstacle with one corner turns against it on a nearly constant force
+    before it is blocked; its stick-slip ceases at once.
+    """
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, tau_fast: float = 0.3e-3,
                  tau_envelope: float = 0.3, margin: float = 1.12, offset: float = 0.2e-6,
                  floor: float = 0.3e-6, arm_after: float = 30e-3,
-                 refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3) -> None:
+                 refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3,
+                 tau_mean: float = 50e-3, calm: float = 4.0, calm_drop: float = 0.2,
+                 calm_above: float = 1.4, calm_min: float = 2e-3) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_envelope", tau_envelope > 0, "must be > 0 s")
         _check(name, "delay", delay > 0, "must be > 0 s")
         _check(name, "hold", hold >= 0, "must be >= 0 s")
         self._delay_n = max(1, round(delay * sample_rate_Hz))
-        self._state_size = 7 + self._delay_n
+        _check(name, "tau_mean", tau_mean > 0, "must be > 0 s")
+        _check(name, "calm", calm >= 0, "must be >= 0")
+        _check(name, "calm_drop", calm_drop > 0, "must be > 0")
+        _check(name, "calm_above", calm_above > 1, "must be > 1")
+        _check(name, "calm_min", calm_min >= 0, "must be >= 0 s")
+        self._state_size = _RING + self._delay_n
         _check(name, "margin", margin > 1, "must be > 1")
         _check(name, "offset", offset >= 0, "must be >= 0 N")
         _check(name, "floor", floor > 0, "must be > 0 N")
         dt = 1 / sample_rate_Hz
         self.params = (_alpha(tau_fast, dt), math.exp(-dt / tau_envelope), margin, offset, floor,
                        arm_after * sample_rate_Hz, refractory * sample_rate_Hz, self._delay_n,
-                       float(round(hold * sample_rate_Hz)))
+                       float(round(hold * sample_rate_Hz)), _alpha(tau_mean, dt), calm,
+                       calm_drop, calm_above, calm_min * sample_rate_Hz)
         super().__init__(name, event, sample_rate_Hz)
+
+    def new_move(self) -> None:
+        """A halt between moves is no obstacle: restart the slip-interval clock."""
+        self._st[8] = self._st[0]
+        self._st[9] = 0.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _envelope_run(x, self._st, *self.params)

@@ -64,7 +64,9 @@ class RatioDetectorSpec(SpecModel):
 
 
 class EnvelopeDetectorSpec(SpecModel):
-    """Fast force above ``margin`` x the envelope of earlier peaks plus ``offset``."""
+    """Fast force above ``margin`` x the envelope of earlier peaks plus ``offset``; or
+    (``calm`` > 0) the stick-slip stopping while the force stands above ``calm_above``
+    x its mean (see :class:`micropush.signals.detectors.EnvelopeDetector`)."""
 
     kind: Literal["envelope"] = "envelope"
     event: EventName = "obstacle"
@@ -77,6 +79,11 @@ class EnvelopeDetectorSpec(SpecModel):
     refractory: NonNegativeTime = "500 ms"
     delay: PositiveTime = "5 ms"
     hold: NonNegativeTime = "2 ms"
+    tau_mean: PositiveTime = "50 ms"
+    calm: Annotated[float, Field(ge=0)] = 4.0
+    calm_drop: Annotated[float, Field(gt=0)] = 0.2
+    calm_above: Annotated[float, Field(gt=1)] = 1.4
+    calm_min: NonNegativeTime = "2 ms"
 
 
 class CusumDetectorSpec(SpecModel):

@@ -381,7 +381,7 @@ def test_envelope_fires_when_a_ramp_rises_above_margin_times_earlier_peaks() -> 
     # 1.5 UN/ms from the bottom of a stick: 0.15 UN per sample
     x[k_ramp:] = 1 * UN + 0.15 * UN * np.arange(1, n - k_ramp + 1)
     det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=1.3, offset=0.3 * UN,
-                           tau_envelope=0.1, hold=0.0)
+                           tau_envelope=0.1, hold=0.0, calm=0.0)
     events = det.detect(times(n), x)
     assert events, "no obstacle event on a 1.5 UN/ms ramp from a 2 UN sawtooth"
     ev = events[0]
@@ -400,7 +400,7 @@ def test_envelope_without_its_delay_the_ramp_would_lift_its_reference() -> None:
     x = sawtooth(n, seed=2)
     x[k_ramp:] = 1 * UN + 0.15 * UN * np.arange(1, n - k_ramp + 1)
     det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, delay=DT, margin=1.3,
-                           offset=0.3 * UN, tau_envelope=0.1, hold=0.0)
+                           offset=0.3 * UN, tau_envelope=0.1, hold=0.0, calm=0.0)
     assert [e for e in det.detect(times(n), x) if e.sample >= k_ramp] == []
 
 
@@ -708,11 +708,30 @@ def test_envelope_hold_needs_the_force_above_the_level_that_long() -> None:
     short[k : k + 10] = 4 * UN  # 1 ms above the level: shorter than the 2 ms hold
     longer = base.copy()
     longer[k:] = 4 * UN
-    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=2e-3)
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=2e-3, calm=0.0)
     assert det.detect(times(n), short) == []
     det.reset()
     sustained = det.detect(times(n), longer)
-    det0 = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=0.0)
+    det0 = EnvelopeDetector("envelope", "obstacle", RATE_HZ, hold=0.0, calm=0.0)
     immediate = det0.detect(times(n), longer)
     assert len(sustained) == 1 and len(immediate) == 1
     assert sustained[0].sample - immediate[0].sample == 20
+
+
+def test_envelope_calm_fires_when_the_stick_slip_stops_above_the_mean() -> None:
+    n, k = 8000, 5000
+    x = sawtooth(n, seed=4)
+    mean = float(np.mean(x[2000:k]))
+    plateau = x.copy()
+    plateau[k:] = 1.6 * mean  # no more slip drops, the force held above the mean
+    level = x.copy()
+    level[k:] = mean  # stick-slip stops at the mean level: a halt, not an obstacle
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=4.0)
+    events = det.detect(times(n), plateau)
+    assert len(events) == 1
+    assert k < events[0].sample < k + 100  # a few slip intervals, not the 10 ms plateau
+    det.reset()
+    assert det.detect(times(n), level) == []
+    # without the calm rule the plateau, below margin x the peaks, goes unseen
+    off = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=0.0)
+    assert off.detect(times(n), plateau) == []
