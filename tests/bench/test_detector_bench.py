@@ -54,10 +54,11 @@ def test_scoring_counts_hits_misses_and_false_alarms(scene) -> None:  # type: ig
     score_trace(tr, "contact", sets["micropush"]["contact"](), score)
     assert (score.truths, score.hits, score.false_alarms) == (1, 1, 0)
     assert 0.0 < score.delays_ms[0] < 2.0
-    # a detector that can never fire misses everything and raises no alarm
-    never = Score()
-    score_trace(tr, "obstacle", sets["fixed_threshold"]["contact"](), never)
-    assert never.truths == 1
+    # a contact-level detector scored for obstacles fires once, as the push starts:
+    # far too early to be the obstacle, so a miss and one false alarm
+    wrong = Score()
+    score_trace(tr, "obstacle", sets["fixed_threshold"]["contact"](), wrong)
+    assert (wrong.truths, wrong.hits, wrong.false_alarms) == (1, 0, 1)
 
 
 def test_bounds_are_positive_and_finite(scene) -> None:  # type: ignore[no-untyped-def]

@@ -8,7 +8,7 @@ the recurrences ``y += a * (x - y)`` started at the first sample.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,8 @@ from micropush.signals.detectors import (
     RatioDetector,
 )
 from micropush.signals.events import Event
+
+from .streaming import stream
 
 RATE_HZ = 10_000.0
 DT = 1.0 / RATE_HZ
@@ -58,24 +60,6 @@ def first_index(mask: np.ndarray) -> int:
     return int(hits[0])
 
 
-def stream(
-    detector: Detector, t: np.ndarray, force: np.ndarray, sizes: Sequence[int]
-) -> list[Event]:
-    """Every event of ``force`` fed in blocks of ``sizes``; sample numbers run-wide."""
-    assert sum(sizes) == len(force)
-    events: list[Event] = []
-    start = 0
-    for size in sizes:
-        block_t, block_f = t[start : start + size], force[start : start + size]
-        offset = 0
-        while offset < size:
-            ev = detector.process(block_t[offset:], block_f[offset:])
-            if ev is None:
-                break
-            events.append(Event(ev.type, ev.t, ev.detector, ev.value, start + offset + ev.sample))
-            offset += ev.sample + 1
-        start += size
-    return events
 
 
 def random_sizes(rng: np.random.Generator, n: int) -> list[int]:

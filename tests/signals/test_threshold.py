@@ -2,42 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 import pytest
 
 from micropush.errors import ConfigError, MicropushError
-from micropush.signals.events import Event
 from micropush.signals.threshold import ThresholdDetector
+
+from .streaming import stream
 
 RATE_HZ = 10_000.0
 THRESHOLD = 1.0e-6
 REARM = 0.5
 
 
-def detect(
-    detector: ThresholdDetector, t: np.ndarray, force: np.ndarray, sizes: Sequence[int]
-) -> list[Event]:
-    """Every event of ``force`` fed in blocks of ``sizes``; sample numbers run-wide.
-
-    ``process`` reports the first event of what it is given, so after each event the
-    rest of the block is fed again, starting right after the event's sample.
-    """
-    assert sum(sizes) == len(force)
-    events: list[Event] = []
-    start = 0
-    for size in sizes:
-        block_t, block_f = t[start : start + size], force[start : start + size]
-        offset = 0
-        while offset < size:
-            ev = detector.process(block_t[offset:], block_f[offset:])
-            if ev is None:
-                break
-            events.append(Event(ev.type, ev.t, ev.detector, ev.value, start + offset + ev.sample))
-            offset += ev.sample + 1
-        start += size
-    return events
 
 
 def reference(force: np.ndarray, threshold: float, rearm: float) -> list[int]:
@@ -75,11 +52,11 @@ def test_streaming_in_random_blocks_gives_the_events_of_one_whole_array_pass(see
     rng = np.random.default_rng(seed)
     n = 5000
     t, force = crossing_signal(rng, n)
-    whole = detect(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, [n])
+    whole = stream(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, [n])
     assert len(whole) > 10  # the signal does cross, re-arm and cross again
     for _ in range(5):
         sizes = random_sizes(rng, n, largest=int(rng.choice([3, 40, 700])))
-        streamed = detect(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, sizes)
+        streamed = stream(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, sizes)
         assert [e.sample for e in streamed] == [e.sample for e in whole]
         assert streamed == whole
 
@@ -91,7 +68,7 @@ def test_events_follow_the_hysteresis_rule(seed: int) -> None:
     t, force = crossing_signal(rng, n)
     sizes = random_sizes(rng, n, largest=200)
     for blocks in ([n], sizes, [1] * n):
-        events = detect(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, blocks)
+        events = stream(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, blocks)
         assert [e.sample for e in events] == reference(force, THRESHOLD, REARM)
 
 
@@ -100,7 +77,7 @@ def test_no_second_event_before_the_force_falls_below_the_rearm_level() -> None:
     force = np.array([0.0, 1.2, 1.1, 0.8, 0.3, 1.05, 0.2]) * THRESHOLD
     t = np.arange(1, len(force) + 1) / RATE_HZ
     for sizes in ([7], [1] * 7, [2, 5], [3, 4]):
-        events = detect(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, sizes)
+        events = stream(ThresholdDetector("c", "contact", THRESHOLD, REARM), t, force, sizes)
         assert [e.sample for e in events] == [1, 5], sizes
 
 
@@ -123,11 +100,11 @@ def test_snapshot_restore_replays_a_block() -> None:
     rng = np.random.default_rng(5)
     t, force = crossing_signal(rng, 2000)
     det = ThresholdDetector("c", "contact", THRESHOLD, REARM)
-    detect(det, t[:1000], force[:1000], [1000])
+    stream(det, t[:1000], force[:1000], [1000])
     snap = det.snapshot()
-    first = detect(det, t[1000:], force[1000:], [1000])
+    first = stream(det, t[1000:], force[1000:], [1000])
     det.restore(snap)
-    again = detect(det, t[1000:], force[1000:], [1000])
+    again = stream(det, t[1000:], force[1000:], [1000])
     assert first and again == first
 
 
