@@ -78,13 +78,21 @@ limits:
     x: ["-5 mm", "5 mm"]
     y: ["-5 mm", "5 mm"]
 
+# The zero between tares: the tared force is followed with a 0.5 s low-pass while it
+# stays within 0.15 uN (3x the sensor noise) of the zero, so the offset drift is taken
+# out and contact forces never are.
+baseline:
+  track: true
+  tau: "0.5 s"
+  band: "0.15 uN"
+
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
 # force 12 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago,
-# for 2 ms; or the stick-slip stopping (no slip drop for 4 usual intervals) while the
-# force stands 40 % above its mean: a part turning against an obstacle it met with one
-# corner.
+# for 2 ms; or the stick-slip stopping (no fast slip drop for 3.5 to 8 usual intervals,
+# after at least 3 drops) while the force stands 20 % above its mean: a part turning
+# against an obstacle it met with one corner.
 # Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
 # drop from the peak after contact.
 detectors:
@@ -106,10 +114,13 @@ detectors:
     delay: "5 ms"
     hold: "2 ms"
     tau_mean: "50 ms"
-    calm: 4.0
+    calm: 3.5
     calm_drop: 0.2
-    calm_above: 1.4
+    calm_above: 1.2
     calm_min: "2 ms"
+    calm_until: 8.0
+    calm_drops: 3
+    drop_within: "2 ms"
   loss_of_object:
     kind: level
     event: loss_of_object

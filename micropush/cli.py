@@ -117,6 +117,9 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="detectors: traces per friction level and scene (default 34)")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="detectors: first seed of the traces (default 0)")
+    parser.add_argument("--free-air", type=float, default=600.0, metavar="S",
+                        help="detectors: seconds of approach through free air, on which "
+                             "every contact event is a false alarm (default 600)")
     parser.add_argument("--json", action="store_true",
                         help="end with one JSON object on the last line")
     parser.add_argument("--runs", type=int, default=5, help="timed runs (median reported)")
@@ -129,7 +132,8 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what == "detectors":
         from micropush.bench.detectors import bench_detectors, format_report
 
-        report = bench_detectors(seeds=args.seeds or 34, first_seed=args.first_seed)
+        report = bench_detectors(seeds=args.seeds or 34, first_seed=args.first_seed,
+                                 free_air_s=args.free_air)
         print(format_report(report))
         if args.json:
             print(json.dumps(_finite(report), allow_nan=False))

@@ -138,6 +138,16 @@ def test_negative_stiffness(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert validate(path, capsys) == [f"{path}:4:14: pusher.stiffness: must be positive"]
 
 
+def test_baseline_band_of_the_wrong_dimension(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "profile.yaml"
+    path.write_text('name: drift\nkind: simulated\nbaseline:\n  band: "0.15 um"\n')
+    (line,) = validate(path, capsys)
+    assert line.startswith(f"{path}:4:9: baseline.band: ")
+    assert "force" in line
+
+
 def test_unknown_macro_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = experiment(tmp_path, {8: "  use: nosuch"})
     [line] = validate(path, capsys)

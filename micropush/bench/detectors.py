@@ -5,17 +5,26 @@ Traces come from the simulated rig pushing the default block: an approach at 0.2
 (obstacle) or a sideways move until the tip slides off the corner (loss of the object),
 over seeds and with the friction scaled x0.5 ... x2.5. Ground truth comes from the
 simulator's contact state, never from a detector. Every detector set runs with one
-unchanged setting over all of it.
+unchanged setting over all of it, on the force as the runtime's detectors see it (less
+the tare and the tracked drift of the zero). A long approach through free air adds
+time on which any contact event is a false alarm.
 
 The physical bound of an event is how long after the true event the noise-free force
 first passes the highest level the same pushing reaches without it: the 99.99th
 percentile of the sensor noise for contact, of the pushing force (stick-slip and
-break-away peaks) at the same friction level for an obstacle. No detector can be
-faster at that false-alarm rate. A loss of the object is due from the moment the true
-force has fallen below the sensor noise for good (where the tip unloads gradually
-before it leaves the part, the sensor cannot tell the last micro-newtons of contact
-from none), and at the latest when the contact ends; a negative delay is a detection
-in that interval.
+break-away peaks) at the same friction level for an obstacle. No detector that
+compares the force with a level can be faster at that false-alarm rate. A detector
+that reads the force's shape is not bound by it: where a part meets the obstacle with
+one corner it turns against it on a nearly constant force, below the stick-slip peaks,
+for 10-20 ms before it is blocked, and the stick-slip stopping shows the obstacle
+before any level is passed. ``bound_armed_ms`` leaves out the first 30 ms after
+contact (the break-away peak), for a detector armed only then.
+
+A loss of the object is due from the moment the true force has fallen below the sensor
+noise for good (where the tip unloads gradually before it leaves the part, the sensor
+cannot tell the last micro-newtons of contact from none), and at the latest when the
+contact ends; a negative delay is a detection in that interval. A touch again whose
+force stays below the noise is part of the same loss.
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from micropush.hardware.sim.world import SimulatedRig
+from micropush.signals.baseline import BaselineTracker
 from micropush.signals.detectors import (
     BreakAwayDetector,
     CusumDetector,
@@ -90,6 +100,34 @@ def _collect(rig: SimulatedRig, until: Callable[[Any], bool], block: int = 500) 
             return out
 
 
+def _zeroed(force: np.ndarray, tare: float, profile: Any) -> np.ndarray:
+    """The force as the runtime's detectors see it: less the tare and the tracked drift."""
+    tared = force - tare
+    spec = profile.baseline
+    if not spec.track:
+        return tared
+    return tared - BaselineTracker(float(profile.sample_rate), tau=spec.tau,
+                                   band=spec.band).process(tared)
+
+
+def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> Trace:
+    """A long approach through free air (2 um/s, 2 mm short of the part): every contact
+    event on it is a false alarm, at rest and with the sensor's offset drifting."""
+    rig = SimulatedRig(profile, _scene(experiment, 1.0, None, seed), seed)
+    rig.move((0.0, -2e-3), 1e-3)
+    _collect(rig, lambda b: False, block=5000)
+    tare = float(np.mean(rig.step(200).force))
+    rig.move((0.0, -2e-3 - 2e-6 * seconds), 2e-6)
+    n = round(seconds * rig.sample_rate_Hz)
+    blocks = [rig.step(min(50_000, n - k)) for k in range(0, n, 50_000)]
+    t = np.concatenate([b.t for b in blocks])
+    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
+    ft = np.concatenate([b.force_true for b in blocks])
+    truth: dict[str, list[float]] = {e: [] for e in EVENTS}
+    end = float(t[-1])
+    return Trace(t, f, ft, truth, (float(t[0]), end), (end, end), 1.0, False)
+
+
 def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
                obstacle: bool) -> Trace:
     """Simulate one labelled trace (see the module docstring)."""
@@ -126,7 +164,7 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
         blocks += _collect(rig, lambda b: False)
         blocks.append(rig.step(1000))
     t = np.concatenate([b.t for b in blocks])
-    f = np.concatenate([b.force for b in blocks]) - tare
+    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
     ft = np.concatenate([b.force_true for b in blocks])
     contact = np.concatenate([b.contact for b in blocks]) > 0
     slipping = np.concatenate([b.slipping for b in blocks]) > 0
@@ -152,11 +190,17 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
     # Where the tip unloads gradually before it leaves, the sensor cannot tell contact
     # from none once the true force is below the noise: from then on a loss is due.
     noise = float(np.max(np.abs(f[t < t[k0] - 0.005]))) if k0 > 100 else 0.0
-    loss_from = []
+    loss_from: list[float] = []
+    losses: list[float] = []
     for tl in truth["loss_of_object"]:
         k = int(np.searchsorted(t, tl))
         above = np.flatnonzero(ft[k0:k] >= noise)
-        loss_from.append(float(t[k0 + above[-1] + 1]) if len(above) else tl)
+        due = float(t[k0 + above[-1] + 1]) if len(above) else tl
+        if losses and due <= losses[-1]:
+            continue  # a touch again below the noise since the last loss: the same loss
+        losses.append(tl)
+        loss_from.append(due)
+    truth["loss_of_object"] = losses
     end = t[-1]
     return Trace(t, f, ft, truth, (float(t[0]), float(t[k0])), (float(t[k0]), float(end)),
                  scale, obstacle, loss_from, straight_end)
@@ -269,7 +313,7 @@ def physical_bounds(traces: list[Trace], after_contact: float = 0.0) -> dict[str
     level_c = float(np.percentile(np.abs(noise), 99.99))
     free: dict[float, list[np.ndarray]] = {}
     for tr in traces:
-        if not tr.obstacle_scene:
+        if not tr.obstacle_scene and tr.pushing[1] > tr.pushing[0]:
             lo, hi = tr.pushing
             lo += after_contact
             free.setdefault(tr.scale, []).append(tr.force_true[(tr.t >= lo) & (tr.t <= hi)])
@@ -316,10 +360,24 @@ def _throughput(factory: Callable[[], Detector], n: int = 1_000_000,
     return batch, stream
 
 
+def _armed_minutes(traces: list[Trace], event: str) -> float:
+    total = 0.0
+    for tr in traces:
+        lo, hi = _window(tr, event)
+        if event != "contact":
+            lo = max(lo, tr.pushing[0])
+        total += max(0.0, min(hi, float(tr.t[-1])) - lo)
+    return total / 60.0
+
+
 def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES,
                     experiment: Any = None, profile: Any = None,
-                    first_seed: int = 0) -> dict[str, Any]:
-    """Simulate, detect and score; returns the figures (see the module docstring)."""
+                    first_seed: int = 0, free_air_s: float = 600.0) -> dict[str, Any]:
+    """Simulate, detect and score; returns the figures (see the module docstring).
+
+    ``free_air_s`` (s) of approach through free air are added, on which any contact
+    event is a false alarm.
+    """
     if experiment is None or profile is None:
         from micropush.bench.sim import _scene as builtin
 
@@ -327,12 +385,10 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
     traces = [make_trace(experiment, profile, seed, scale, obstacle)
               for scale in scales for seed in range(first_seed, first_seed + seeds)
               for obstacle in (False, True)]
+    if free_air_s > 0:
+        traces.append(make_free_air(experiment, profile, first_seed, free_air_s))
     minutes = sum(tr.pushing[1] - tr.pushing[0] for tr in traces) / 60.0
-    armed_minutes = {
-        e: sum(_window(tr, e)[1] - max(_window(tr, e)[0], tr.pushing[0]) for tr in traces) / 60
-        for e in EVENTS if e != "contact"
-    }
-    armed_minutes["contact"] = minutes
+    armed_minutes = {e: _armed_minutes(traces, e) for e in EVENTS}
     sets = detector_sets(float(profile.sample_rate))
     results: dict[str, dict[str, dict[str, float]]] = {}
     speeds: dict[str, dict[str, float]] = {}
@@ -371,6 +427,7 @@ def format_report(report: dict[str, Any]) -> str:
     lines = [
         f"traces: {report['traces']}, pushing: {report['pushing_minutes']:.1f} min, "
         f"true events: {report['truth_events']}",
+        "armed (min): " + ", ".join(f"{k} {v:.1f}" for k, v in report["armed_minutes"].items()),
         "physical bound p95 (ms): "
         + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items())
         + "; armed 30 ms after contact: "

@@ -80,6 +80,7 @@ _DPI = 110
 _UNITS = {
     "t": "s",
     "force": "N",
+    "zero": "N",
     "force_true": "N",
     "stage": "m",
     "stage_actual": "m",
@@ -273,13 +274,16 @@ def _columns(
 
 
 def tared_force(run: RunRecord) -> NDArray[np.float64]:
-    """The measured force as the host used it, N: minus the tare offset in effect.
+    """The measured force as the host used it, N: minus the zero in effect.
 
-    Each ``tare`` event holds the offset it measured (``value``) and its last sample
-    (``sample``); the offset applies from the next sample on, as in the runtime's
-    detectors and force limit. Samples before the first tare are left raw.
+    Runs record that zero (tare offset plus tracked drift) as the ``zero`` channel.
+    Without it, each ``tare`` event holds the offset it measured (``value``) and its
+    last sample (``sample``); the offset applies from the next sample on, as in the
+    runtime's detectors and force limit. Samples before the first tare are left raw.
     """
     force = np.asarray(run.signals["force"], dtype=float).copy()
+    if "zero" in run.signals:
+        return force - np.asarray(run.signals["zero"], dtype=float)
     offset = np.zeros_like(force)
     tares = sorted(
         (int(e["sample"]), float(e["value"]))

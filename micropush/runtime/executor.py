@@ -23,6 +23,7 @@ from micropush.errors import ConfigError, Issue, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
 from micropush.runtime.safety import Supervisor
+from micropush.signals.baseline import BaselineTracker
 from micropush.signals.detectors import (
     BreakAwayDetector,
     CusumDetector,
@@ -68,6 +69,7 @@ class Executor:
         resolve_macro: Callable[[str], Any],
         on_block: Callable[[float, str], None] | None = None,
         pacer: Any = None,
+        baseline: BaselineTracker | None = None,
     ) -> None:
         self.rig = rig
         self.recorder = recorder
@@ -78,6 +80,8 @@ class Executor:
         self.resolve_macro = resolve_macro
         self.on_block = on_block
         self.pacer = pacer
+        self.baseline = baseline
+        self._zero = np.zeros(0)
         self.tare_offset = 0.0
         self._tared = False
         self._max_raw = 0.0
@@ -159,6 +163,8 @@ class Executor:
             forces.append(blk.force)
             n -= len(blk)
         self.tare_offset = float(np.mean(np.concatenate(forces)))
+        if self.baseline is not None:
+            self.baseline.reset()
         self._tared = True
         self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, self.rig.samples - 1))
 
@@ -246,6 +252,7 @@ class Executor:
         stop_on = until | {"force_limit", "fault"}
         snap = self.rig.snapshot()
         det_snaps = [d.snapshot() for d in self._all_detectors]
+        base_snap = self.baseline.snapshot() if self.baseline is not None else None
         blk = self.rig.step(n)
         first: Event | None = None
         for _, ev in self._scan(blk):
@@ -257,6 +264,8 @@ class Executor:
         self.rig.restore(snap)
         for d, s in zip(self._all_detectors, det_snaps, strict=True):
             d.restore(s)
+        if self.baseline is not None and base_snap is not None:
+            self.baseline.restore(base_snap)
         blk = self.rig.step(first.sample + 1)
         for _ in self._scan(blk):
             pass
@@ -278,8 +287,15 @@ class Executor:
         return [*self.detectors.values(), self.supervisor.force_detector, self.fault]
 
     def _scan(self, blk: Any) -> list[tuple[Any, Event]]:
-        """Run every detector over the block; all events, per detector, in order."""
-        tared = blk.force - self.tare_offset
+        """Run every detector over the block; all events, per detector, in order.
+
+        Detectors see the force less the zero: the tare offset plus the tracked drift.
+        """
+        zero = np.full(len(blk.force), self.tare_offset)
+        if self.baseline is not None:
+            zero += self.baseline.process(blk.force - self.tare_offset)
+        self._zero = zero
+        tared = blk.force - zero
         found = []
         for d in self._all_detectors:
             signal = blk.force if d is self.fault else tared
@@ -292,14 +308,16 @@ class Executor:
         return self._max_tared if self._tared else self._max_raw
 
     def _record(self, blk: Any) -> None:
-        finite = blk.force[np.isfinite(blk.force)]
-        if len(finite):
-            peak = float(np.max(np.abs(finite - self.tare_offset)))
+        zero = (self._zero if len(self._zero) == len(blk.force)
+                else np.full(len(blk.force), self.tare_offset))
+        ok = np.isfinite(blk.force)
+        if np.any(ok):
+            peak = float(np.max(np.abs(blk.force[ok] - zero[ok])))
             if self._tared:
                 self._max_tared = max(self._max_tared, peak)
             else:
                 self._max_raw = max(self._max_raw, peak)
-        self.recorder.append(self.channels_of(blk), float(blk.t[-1]))
+        self.recorder.append(self.channels_of(blk, zero), float(blk.t[-1]))
         for fr in blk.frames:
             self.recorder.append_frames(
                 [fr.t], [fr.vertices_m], [fr.pose_estimate], float(blk.t[-1])
@@ -310,8 +328,10 @@ class Executor:
             self.on_block(float(blk.t[-1]), self.state_path)
 
     @staticmethod
-    def channels_of(blk: Any) -> dict[str, np.ndarray]:
-        out = {"t": blk.t, "force": blk.force, "stage": blk.stage}
+    def channels_of(blk: Any, zero: np.ndarray | float = 0.0) -> dict[str, np.ndarray]:
+        """The recorded channels of a block; ``zero`` (N) is the force zero in use."""
+        out = {"t": blk.t, "force": blk.force, "stage": blk.stage,
+               "zero": np.broadcast_to(np.asarray(zero, dtype=float), blk.force.shape)}
         for name in ("force_true", "stage_actual", "pose_true", "contact", "obstacle", "slipping"):
             value = getattr(blk, name)
             if value is not None:

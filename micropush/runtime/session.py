@@ -20,11 +20,13 @@ from micropush.runtime.clock import WallPacer
 from micropush.runtime.executor import Abort, Executor, build_detectors
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits, Supervisor
+from micropush.signals.baseline import BaselineTracker
 
 SIM_CHANNELS = (
     Channel("t", "s"),
     Channel("force", "N"),
     Channel("stage", "m", width=2),
+    Channel("zero", "N"),
     Channel("force_true", "N"),
     Channel("stage_actual", "m", width=2),
     Channel("pose_true", "m,m,rad", width=3),
@@ -32,7 +34,7 @@ SIM_CHANNELS = (
     Channel("obstacle", "1", dtype=np.int8),
     Channel("slipping", "1", dtype=np.int8),
 )
-HW_CHANNELS = SIM_CHANNELS[:3]
+HW_CHANNELS = SIM_CHANNELS[:4]
 
 
 @dataclass
@@ -57,6 +59,11 @@ def default_run_dir(experiment_name: str, seed: int, root: Path = Path("runs")) 
 def _limits(experiment: Any, profile: Any) -> Limits:
     spec = experiment.limits or profile.limits
     return Limits(force=spec.force, x=tuple(spec.travel.x), y=tuple(spec.travel.y))
+
+
+def _baseline(profile: Any, sample_rate_Hz: float) -> BaselineTracker | None:
+    spec = profile.baseline
+    return BaselineTracker(sample_rate_Hz, tau=spec.tau, band=spec.band) if spec.track else None
 
 
 def _dump(model: Any) -> dict[str, Any]:
@@ -108,6 +115,7 @@ def run_experiment(
             resolve_macro,
             on_block=on_block,
             pacer=pacer,
+            baseline=_baseline(profile, rig.sample_rate_Hz),
         )
         reason = ""
         try:

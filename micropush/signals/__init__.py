@@ -1,5 +1,6 @@
 """Signal processing on blocks of samples: filters, resampling and event detectors."""
 
+from micropush.signals.baseline import BaselineTracker
 from micropush.signals.detectors import (
     BreakAwayDetector,
     CusumDetector,
@@ -16,6 +17,7 @@ from micropush.signals.threshold import ThresholdDetector
 
 __all__ = [
     "EVENT_TYPES",
+    "BaselineTracker",
     "BreakAwayDetector",
     "Butterworth",
     "CusumDetector",

@@ -106,11 +106,12 @@ def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n
 
 @njit(cache=True)
 def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, delay_n,
-                  hold_n, a_mean, calm_k, calm_drop, calm_above, calm_min_n):
+                  hold_n, a_mean, calm_k, calm_drop, calm_above, calm_min_n, calm_until,
+                  calm_drops, drop_n):
     # st: fast, envelope, above_floor_count, refractory_left, started, ring position,
     #     samples above the level so far, mean, peak since the last slip drop, samples
-    #     since that drop, mean interval between drops; then delay_n past envelope
-    #     values (the envelope as it was delay_n samples ago)
+    #     since that drop, mean interval between drops, drops seen, samples since that
+    #     peak; then delay_n past envelope values (the envelope delay_n samples ago)
     for i in range(x.shape[0]):
         v = x[i]
         if st[4] == 0.0:
@@ -119,7 +120,6 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
             st[4] = 1.0
             st[7] = v
             st[8] = v
-            st[10] = 10.0
             for j in range(delay_n):
                 st[_RING + j] = v
         st[0] += a_fast * (v - st[0])
@@ -137,12 +137,20 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
             st[9] = 0.0
             continue
         armed = st[2] >= arm_n
-        # slip drops: the stick-slip that free pushing always shows
+        # slip drops: fast falls (within drop_n samples of the peak) of the stick-slip
+        # that free pushing shows; a slow fall of the friction level is none
         if f > st[8]:
             st[8] = f
+            st[12] = 0.0
+        else:
+            st[12] += 1.0
+        if st[12] > drop_n:
+            st[8] = f
+            st[12] = 0.0
         if f < st[8] - calm_drop * st[7]:
-            if armed:
-                st[10] += 0.05 * (st[9] - st[10])
+            st[11] += 1.0
+            if st[11] > 1.0:
+                st[10] += max(0.05, 1.0 / (st[11] - 1.0)) * (st[9] - st[10])
             st[8] = f
             st[9] = 0.0
         else:
@@ -150,7 +158,9 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
         if not armed:
             st[7] += 0.02 * (v - st[7])
             continue
-        calm = (calm_k > 0.0 and st[9] > max(calm_k * st[10], calm_min_n)
+        calm = (calm_k > 0.0 and st[11] > calm_drops
+                and st[9] > max(calm_k * st[10], calm_min_n)
+                and (calm_until <= 0.0 or st[9] < calm_until * st[10])
                 and f > calm_above * st[7])
         if not calm:
             st[7] += a_mean * (v - st[7])
@@ -173,7 +183,7 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
     return -1, 0.0
 
 
-_RING = 11
+_RING = 13
 
 
 @njit(cache=True)
@@ -379,18 +389,23 @@ class EnvelopeDetector(Detector):
     force from lifting its own reference.
 
     With ``calm`` > 0 it also fires when the stick-slip stops while the force stands
-    above ``calm_above`` x its mean: no slip drop (a fall by ``calm_drop`` x the mean)
-    for ``calm`` x the usual interval between drops (at least ``calm_min`` s). A part
-    that meets an obstacle with one corner turns against it on a nearly constant force
-    before it is blocked; its stick-slip ceases at once.
+    above ``calm_above`` x its mean: no slip drop (a fall by ``calm_drop`` x the mean
+    within ``drop_within`` s of a peak; a slow fall of the friction level is none) for
+    ``calm`` x the usual interval between drops (at least ``calm_min`` s), once
+    ``calm_drops`` drops were seen. With ``calm_until`` > 0 the rule holds only up to
+    that many intervals after the last drop: a smooth slide that has gone on for long
+    is ordinary pushing, not a stop. A part that meets an obstacle with one corner turns
+    against it on a nearly constant force before it is blocked; its stick-slip ceases
+    at once.
     """
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, *, tau_fast: float = 0.3e-3,
                  tau_envelope: float = 0.3, margin: float = 1.12, offset: float = 0.2e-6,
                  floor: float = 0.3e-6, arm_after: float = 30e-3,
                  refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3,
-                 tau_mean: float = 50e-3, calm: float = 4.0, calm_drop: float = 0.2,
-                 calm_above: float = 1.4, calm_min: float = 2e-3) -> None:
+                 tau_mean: float = 50e-3, calm: float = 3.5, calm_drop: float = 0.2,
+                 calm_above: float = 1.2, calm_min: float = 2e-3, calm_until: float = 8.0,
+                 calm_drops: int = 3, drop_within: float = 2e-3) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_envelope", tau_envelope > 0, "must be > 0 s")
@@ -402,6 +417,9 @@ class EnvelopeDetector(Detector):
         _check(name, "calm_drop", calm_drop > 0, "must be > 0")
         _check(name, "calm_above", calm_above > 1, "must be > 1")
         _check(name, "calm_min", calm_min >= 0, "must be >= 0 s")
+        _check(name, "calm_until", calm_until == 0 or calm_until > calm, "must be 0 or > calm")
+        _check(name, "calm_drops", calm_drops >= 0, "must be >= 0")
+        _check(name, "drop_within", drop_within > 0, "must be > 0 s")
         self._state_size = _RING + self._delay_n
         _check(name, "margin", margin > 1, "must be > 1")
         _check(name, "offset", offset >= 0, "must be >= 0 N")
@@ -410,7 +428,8 @@ class EnvelopeDetector(Detector):
         self.params = (_alpha(tau_fast, dt), math.exp(-dt / tau_envelope), margin, offset, floor,
                        arm_after * sample_rate_Hz, refractory * sample_rate_Hz, self._delay_n,
                        float(round(hold * sample_rate_Hz)), _alpha(tau_mean, dt), calm,
-                       calm_drop, calm_above, calm_min * sample_rate_Hz)
+                       calm_drop, calm_above, calm_min * sample_rate_Hz, calm_until,
+                       float(calm_drops), max(1.0, round(drop_within * sample_rate_Hz)))
         super().__init__(name, event, sample_rate_Hz)
 
     def new_move(self) -> None:

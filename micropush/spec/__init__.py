@@ -30,6 +30,7 @@ from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.machine import MachineSpec, StateSpec
 from micropush.spec.macro import MacroSpec, ParameterSpec
 from micropush.spec.profile import (
+    BaselineSpec,
     CameraSpec,
     ContactsSpec,
     ProfileSpec,
@@ -54,6 +55,7 @@ __all__ = [
     "TERMINALS",
     "ActionSpec",
     "ApproachAction",
+    "BaselineSpec",
     "BreakAwayDetectorSpec",
     "CameraSpec",
     "ContactsSpec",

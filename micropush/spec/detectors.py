@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
 
 from micropush.spec.actions import EventName
 from micropush.spec.base import SpecModel
@@ -28,6 +29,16 @@ PositiveTime = Annotated[Time, Field(gt=0)]
 NonNegativeTime = Annotated[Time, Field(ge=0)]
 PositiveForce = Annotated[Force, Field(gt=0)]
 Direction = Literal["rising", "falling"]
+
+
+def _slow_above_fast(tau_slow: float, info: ValidationInfo) -> float:
+    fast = info.data.get("tau_fast")
+    if fast is not None and tau_slow <= fast:
+        raise PydanticCustomError(
+            "tau_slow", "must be longer than tau_fast ({slow} s <= {fast} s)",
+            {"slow": tau_slow, "fast": fast},
+        )
+    return tau_slow
 
 
 class ThresholdDetectorSpec(SpecModel):
@@ -62,11 +73,16 @@ class RatioDetectorSpec(SpecModel):
     arm_after: NonNegativeTime = "150 ms"
     refractory: NonNegativeTime = "50 ms"
 
+    _slow = field_validator("tau_slow")(_slow_above_fast)
+
 
 class EnvelopeDetectorSpec(SpecModel):
     """Fast force above ``margin`` x the envelope of earlier peaks plus ``offset``; or
     (``calm`` > 0) the stick-slip stopping while the force stands above ``calm_above``
-    x its mean (see :class:`micropush.signals.detectors.EnvelopeDetector`)."""
+    x its mean: no slip drop for ``calm`` (up to ``calm_until``, 0 = no limit) times the
+    usual interval between drops (falls by ``calm_drop`` x the mean within
+    ``drop_within`` of a peak), once ``calm_drops`` drops were seen (see
+    :class:`micropush.signals.detectors.EnvelopeDetector`)."""
 
     kind: Literal["envelope"] = "envelope"
     event: EventName = "obstacle"
@@ -80,10 +96,24 @@ class EnvelopeDetectorSpec(SpecModel):
     delay: PositiveTime = "5 ms"
     hold: NonNegativeTime = "2 ms"
     tau_mean: PositiveTime = "50 ms"
-    calm: Annotated[float, Field(ge=0)] = 4.0
+    calm: Annotated[float, Field(ge=0)] = 3.5
     calm_drop: Annotated[float, Field(gt=0)] = 0.2
-    calm_above: Annotated[float, Field(gt=1)] = 1.4
+    calm_above: Annotated[float, Field(gt=1)] = 1.2
     calm_min: NonNegativeTime = "2 ms"
+    calm_until: Annotated[float, Field(ge=0)] = 8.0
+    calm_drops: Annotated[int, Field(ge=0)] = 3
+    drop_within: PositiveTime = "2 ms"
+
+    @field_validator("calm_until")
+    @classmethod
+    def _calm_window(cls, calm_until: float, info: ValidationInfo) -> float:
+        calm = info.data.get("calm")
+        if calm is not None and calm_until and calm_until <= calm:
+            raise PydanticCustomError(
+                "calm_until", "must be 0 (no limit) or above calm ({until} <= {calm})",
+                {"until": calm_until, "calm": calm},
+            )
+        return calm_until
 
 
 class CusumDetectorSpec(SpecModel):
@@ -99,6 +129,8 @@ class CusumDetectorSpec(SpecModel):
     direction: Direction = "rising"
     arm_after: NonNegativeTime = "150 ms"
     refractory: NonNegativeTime = "50 ms"
+
+    _slow = field_validator("tau_slow")(_slow_above_fast)
 
 
 class BreakAwayDetectorSpec(SpecModel):

@@ -33,6 +33,7 @@ from micropush.units import (
 )
 
 __all__ = [
+    "BaselineSpec",
     "CameraSpec",
     "ContactsSpec",
     "ProfileSpec",
@@ -130,6 +131,16 @@ class ContactsSpec(SpecModel):
     object_friction: Annotated[float, Field(ge=0)] = 0.3
 
 
+class BaselineSpec(SpecModel):
+    """Tracking of the sensor zero's drift between tares: the tared force is followed
+    with a ``tau`` (s) low-pass while within ``band`` (N) of the zero (see
+    :class:`micropush.signals.baseline.BaselineTracker`)."""
+
+    track: bool = True
+    tau: Annotated[Time, Field(gt=0)] = "0.5 s"
+    band: Annotated[Force, Field(gt=0)] = "0.15 uN"
+
+
 def _default_detectors() -> dict[str, DetectorSpec]:
     return {
         "contact": LevelDetectorSpec(event="contact"),
@@ -163,4 +174,5 @@ class ProfileSpec(SpecModel):
     camera: CameraSpec = Field(default_factory=CameraSpec)
     contacts: ContactsSpec = Field(default_factory=ContactsSpec)
     limits: LimitsSpec = Field(default_factory=LimitsSpec)
+    baseline: BaselineSpec = Field(default_factory=BaselineSpec)
     detectors: dict[str, DetectorSpec] = Field(default_factory=_default_detectors)

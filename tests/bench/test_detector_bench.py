@@ -12,6 +12,7 @@ from micropush.bench.detectors import (
     Score,
     bench_detectors,
     detector_sets,
+    make_free_air,
     make_trace,
     physical_bounds,
     score_trace,
@@ -70,10 +71,30 @@ def test_bounds_are_positive_and_finite(scene) -> None:  # type: ignore[no-untyp
     assert all(0 <= b < 100 for b in bounds["obstacle"])
 
 
+def test_free_air_contact_alarms_need_the_drift_tracked(scene) -> None:  # type: ignore[no-untyped-def]
+    experiment, profile = scene
+    drifting = profile.model_copy(deep=True)
+    drifting.sensor.offset_drift = 0.05e-6  # N/sqrt(s), 5x the default: 0.39 uN std in 60 s
+    untracked = drifting.model_copy(deep=True)
+    untracked.baseline.track = False
+    fs = float(profile.sample_rate)
+    found = {}
+    for name, prof in (("tracked", drifting), ("untracked", untracked)):
+        tr = make_free_air(experiment, prof, 0, 60.0)
+        assert not tr.truth["contact"] and float(np.max(np.abs(tr.force_true))) == 0.0
+        score = Score()
+        score_trace(tr, "contact", detector_sets(fs)["micropush"]["contact"](), score)
+        assert score.truths == 0 and score.hits == 0
+        found[name] = score.false_alarms
+    assert found["tracked"] == 0
+    assert found["untracked"] > 0
+
+
 def test_bench_report_contract(scene) -> None:  # type: ignore[no-untyped-def]
     experiment, profile = scene
     report = bench_detectors(seeds=1, scales=(0.5, 2.5), experiment=experiment,
-                             profile=profile)
+                             profile=profile, free_air_s=6.0)
+    assert report["armed_minutes"]["contact"] > 0.1
     assert report["paper"] in report["detectors"] and report["best"] in report["detectors"]
     for events in report["detectors"].values():
         for figures in events.values():
@@ -88,7 +109,7 @@ def test_bench_report_contract(scene) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_cli_bench_detectors_json_last_line(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "detectors", "--json", "--seeds", "1"]) == 0
+    assert main(["bench", "detectors", "--json", "--seeds", "1", "--free-air", "3"]) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     report = json.loads(last)
     assert {"paper", "best", "bound_ms", "detectors", "samples_per_s"} <= set(report)

@@ -17,6 +17,8 @@ from micropush.runtime.session import run_experiment
 from micropush.signals.threshold import ThresholdDetector
 from micropush.spec.actions import TareAction
 
+from .zero import expected_zero
+
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures"
 APPROACH_WAIT = FIXTURES / "approach_wait.yaml"
@@ -73,14 +75,18 @@ def approach_wait(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any, 
 def test_contact_event_is_the_first_sample_at_the_threshold(
     approach_wait: tuple[Path, Any, Any],
 ) -> None:
-    run_dir, experiment, _ = approach_wait
+    run_dir, experiment, profile = approach_wait
     assert read_summary(run_dir).status == "succeeded"
     events = read_events(run_dir)
     contact = next(e for e in events if e["type"] == "contact")
-    # the zero in force during the advance is the last tare before the contact
     tare = [e for e in events if e["type"] == "tare" and e["sample"] < contact["sample"]][-1]
     sig = read_signals(run_dir)
-    tared = sig["force"] - tare["value"]
+    # the zero: the last tare before the contact plus the drift tracked since
+    zero = expected_zero(sig["force"], events, profile, 1.0 / float(sig["t"][1] - sig["t"][0]))
+    np.testing.assert_allclose(sig["zero"], zero, rtol=0, atol=1e-15)
+    # a tare restarts the tracked drift
+    assert abs(sig["zero"][tare["sample"] + 1] - tare["value"]) < 1e-3 * profile.baseline.band
+    tared = sig["force"] - zero
     threshold = experiment.detectors["contact"].threshold
     k = first_at_or_above(tared, threshold, start=tare["sample"] + 1)
     assert contact["sample"] == k

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,8 @@ from micropush.report.summary import (
 )
 from micropush.runtime.session import RunResult, run_experiment
 from micropush.units import parse_quantity
+
+from .zero import expected_zero
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 
@@ -132,15 +133,12 @@ def test_max_force_is_the_largest_tared_force(tmp_path: Path) -> None:
     assert "contact" not in s.events
     events = read_events(result.run_dir)
     tares = [e for e in events if e["type"] == "tare"]
-    force = read_signals(result.run_dir)["force"]
+    sig = read_signals(result.run_dir)
+    force = sig["force"]
     # every sample after the first tare, about the zero in force when it was recorded
     # (a tare's own samples are taken about the zero before it)
-    offset = np.full(len(force), np.nan)
-    for e in tares:
-        offset[e["sample"] + 1 :] = e["value"]
+    zero = expected_zero(force, events, resolve_profile("simulated"),
+                         1.0 / float(sig["t"][1] - sig["t"][0]))
     first = tares[0]["sample"]
-    zero = np.where(np.isnan(offset), 0.0, offset)
-    for before, e in itertools.pairwise(tares):
-        zero[before["sample"] + 1 : e["sample"] + 1] = before["value"]
     tared_max = float(np.max(np.abs(force[first + 1 :] - zero[first + 1 :])))
     assert s.max_force_uN == pytest.approx(tared_max * 1e6, rel=1e-9)

@@ -719,3 +719,37 @@ def test_envelope_calm_fires_when_the_stick_slip_stops_above_the_mean() -> None:
     # without the calm rule the plateau, below margin x the peaks, goes unseen
     off = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=0.0)
     assert off.detect(times(n), plateau) == []
+
+
+def test_envelope_calm_holds_only_shortly_after_the_stick_slip_stops() -> None:
+    n, k = 20000, 5000
+    x = sawtooth(n, seed=5)
+    mean = float(np.mean(x[2000:k]))
+    slide = x.copy()
+    slide[k:] = mean  # a smooth slide at the mean ...
+    slide[k + 4000 :] = 1.6 * mean  # ... that rises 40 slip intervals later
+    bounded = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=3.5,
+                               calm_until=8.0)
+    assert bounded.detect(times(n), slide) == []
+    unbounded = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=3.5,
+                                 calm_until=0.0)
+    events = unbounded.detect(times(n), slide)
+    assert events and k + 4000 <= events[0].sample < k + 4100
+
+
+def test_envelope_calm_counts_fast_drops_only() -> None:
+    n = 20000
+    t = times(n)
+    # a friction level that wanders by +-30 % over 40 ms: falls, but no slip drops
+    wander = 2 * UN * (1 + 0.3 * np.sin(2 * np.pi * t / 0.04))
+    step = wander.copy()
+    step[12000:] = 1.6 * float(np.max(wander))
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=3.5,
+                           calm_until=0.0, calm_drops=3)
+    assert det.detect(t, step) == []
+    # the same step after stick-slip (fast drops) is a stop above the mean
+    stick_slip = sawtooth(n, seed=6, low=1.4 * UN, high=2.6 * UN)
+    stick_slip[12000:] = 1.6 * 2.6 * UN
+    det.reset()
+    events = det.detect(t, stick_slip)
+    assert events and 12000 < events[0].sample < 12000 + 500
