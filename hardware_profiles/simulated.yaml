@@ -90,7 +90,7 @@ baseline:
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
 # force 12 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago,
-# for 2 ms; or the stick-slip stopping (no fast slip drop for 3.5 to 8 usual intervals,
+# for 2 ms; or the stick-slip stopping (no fast slip drop for 2.5 to 8 usual intervals,
 # after at least 3 drops) while the force stands 20 % above its mean: a part turning
 # against an obstacle it met with one corner.
 # Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
@@ -114,8 +114,8 @@ detectors:
     delay: "5 ms"
     hold: "2 ms"
     tau_mean: "50 ms"
-    calm: 3.5
-    calm_drop: 0.2
+    calm: 2.5
+    calm_drop: 0.175
     calm_above: 1.2
     calm_min: "2 ms"
     calm_until: 8.0

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.stats import chi2
 
 from micropush.hardware.sim.world import SimulatedRig
 from micropush.signals.baseline import BaselineTracker
@@ -111,13 +112,14 @@ def _zeroed(force: np.ndarray, tare: float, profile: Any) -> np.ndarray:
 
 
 def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> Trace:
-    """A long approach through free air (2 um/s, 2 mm short of the part): every contact
-    event on it is a false alarm, at rest and with the sensor's offset drifting."""
+    """A long move through free air (at most 2 um/s, from 2 mm short of the part away
+    from it): every contact event on it is a false alarm, with the offset drifting."""
     rig = SimulatedRig(profile, _scene(experiment, 1.0, None, seed), seed)
     rig.move((0.0, -2e-3), 1e-3)
     _collect(rig, lambda b: False, block=5000)
     tare = float(np.mean(rig.step(200).force))
-    rig.move((0.0, -2e-3 - 2e-6 * seconds), 2e-6)
+    speed = min(2e-6, 2.5e-3 / seconds)  # at most 2.5 mm further out, inside the travel
+    rig.move((0.0, -2e-3 - speed * seconds), speed)
     n = round(seconds * rig.sample_rate_Hz)
     blocks = [rig.step(min(50_000, n - k)) for k in range(0, n, 50_000)]
     t = np.concatenate([b.t for b in blocks])
@@ -391,6 +393,7 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
     armed_minutes = {e: _armed_minutes(traces, e) for e in EVENTS}
     sets = detector_sets(float(profile.sample_rate))
     results: dict[str, dict[str, dict[str, float]]] = {}
+    counts: dict[str, dict[str, dict[str, int]]] = {}
     speeds: dict[str, dict[str, float]] = {}
     for name, factories in sets.items():
         results[name] = {}
@@ -399,6 +402,8 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
             for tr in traces:
                 score_trace(tr, event, make(), score)
             results[name][event] = score.figures(armed_minutes[event])
+            counts.setdefault(name, {})[event] = {
+                "truths": score.truths, "hits": score.hits, "false_alarms": score.false_alarms}
         batch, stream = zip(*(_throughput(f) for f in factories.values()), strict=True)
         speeds[name] = {"batch": float(min(batch)), "streaming": float(min(stream))}
     bounds = physical_bounds(traces)
@@ -413,6 +418,7 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
                            for e, v in armed.items()},
         "per_sample_calls_per_s": per_sample,
         "detectors": results,
+        "counts": counts,
         "samples_per_s": {n: s["batch"] for n, s in speeds.items()},
         "streaming_samples_per_s": {n: s["streaming"] for n, s in speeds.items()},
         "pushing_minutes": minutes,
@@ -420,6 +426,13 @@ def bench_detectors(seeds: int = 30, scales: tuple[float, ...] = FRICTION_SCALES
         "traces": len(traces),
         "truth_events": {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS},
     }
+
+
+def false_alarm_upper95(count: int, minutes: float) -> float:
+    """One-sided 95 % upper limit (per min) of a Poisson rate seen ``count`` times."""
+    if minutes <= 0:
+        return math.nan
+    return float(chi2.ppf(0.95, 2 * (count + 1)) / 2.0 / minutes)
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -432,16 +445,20 @@ def format_report(report: dict[str, Any]) -> str:
         + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items())
         + "; armed 30 ms after contact: "
         + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_armed_ms"].items()),
-        f"{'detector':<16} {'event':<15} {'rate':>7} {'FA/min':>7} {'med ms':>7} "
-        f"{'p95 ms':>7}",
+        f"{'detector':<16} {'event':<15} {'rate':>7} {'FA/min':>7} {'FA 95%':>7} "
+        f"{'med ms':>7} {'p95 ms':>7}",
     ]
     for name, events in report["detectors"].items():
         for event, f in events.items():
+            k = report["counts"][name][event]["false_alarms"]
+            upper = false_alarm_upper95(k, report["armed_minutes"][event])
             lines.append(
                 f"{name:<16} {event:<15} {f['detection_rate']:7.4f} "
-                f"{f['false_alarms_per_min']:7.3f} {f['delay_ms_median']:7.2f} "
+                f"{f['false_alarms_per_min']:7.3f} {upper:7.3f} {f['delay_ms_median']:7.2f} "
                 f"{f['delay_ms_p95']:7.2f}"
             )
+    lines.append("FA 95%: one-sided 95 % upper confidence limit of the false-alarm rate "
+                 "(Poisson), per minute armed")
     for name, rate in report["samples_per_s"].items():
         lines.append(f"{name}: {rate:.3g} samples/s over an array, "
                      f"{report['streaming_samples_per_s'][name]:.3g} in 500-sample blocks, "

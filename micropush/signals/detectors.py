@@ -111,7 +111,8 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
     # st: fast, envelope, above_floor_count, refractory_left, started, ring position,
     #     samples above the level so far, mean, peak since the last slip drop, samples
     #     since that drop, mean interval between drops, drops seen, samples since that
-    #     peak; then delay_n past envelope values (the envelope delay_n samples ago)
+    #     peak, falling (in a drop); then delay_n past envelope values (the envelope
+    #     delay_n samples ago)
     for i in range(x.shape[0]):
         v = x[i]
         if st[4] == 0.0:
@@ -135,26 +136,37 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
             st[2] = 0.0
             st[8] = f
             st[9] = 0.0
+            st[13] = 0.0
             continue
         armed = st[2] >= arm_n
         # slip drops: fast falls (within drop_n samples of the peak) of the stick-slip
-        # that free pushing shows; a slow fall of the friction level is none
-        if f > st[8]:
-            st[8] = f
-            st[12] = 0.0
+        # that free pushing shows, one per slip; a slow fall of the friction level is none
+        fall = calm_drop * st[7]
+        st[9] += 1.0
+        if st[13] > 0.0:
+            # falling: follow the trough until the stick resumes
+            if f < st[8]:
+                st[8] = f
+            elif f > st[8] + 0.5 * fall:
+                st[13] = 0.0
+                st[8] = f
+                st[12] = 0.0
         else:
-            st[12] += 1.0
-        if st[12] > drop_n:
-            st[8] = f
-            st[12] = 0.0
-        if f < st[8] - calm_drop * st[7]:
-            st[11] += 1.0
-            if st[11] > 1.0:
-                st[10] += max(0.05, 1.0 / (st[11] - 1.0)) * (st[9] - st[10])
-            st[8] = f
-            st[9] = 0.0
-        else:
-            st[9] += 1.0
+            if f > st[8]:
+                st[8] = f
+                st[12] = 0.0
+            else:
+                st[12] += 1.0
+            if st[12] > drop_n:
+                st[8] = f
+                st[12] = 0.0
+            if f < st[8] - fall:
+                st[11] += 1.0
+                if st[11] > 1.0:
+                    st[10] += max(0.05, 1.0 / (st[11] - 1.0)) * (st[9] - st[10])
+                st[8] = f
+                st[9] = 0.0
+                st[13] = 1.0
         if not armed:
             st[7] += 0.02 * (v - st[7])
             continue
@@ -183,7 +195,7 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
     return -1, 0.0
 
 
-_RING = 13
+_RING = 14
 
 
 @njit(cache=True)
@@ -403,7 +415,7 @@ class EnvelopeDetector(Detector):
                  tau_envelope: float = 0.3, margin: float = 1.12, offset: float = 0.2e-6,
                  floor: float = 0.3e-6, arm_after: float = 30e-3,
                  refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3,
-                 tau_mean: float = 50e-3, calm: float = 3.5, calm_drop: float = 0.2,
+                 tau_mean: float = 50e-3, calm: float = 2.5, calm_drop: float = 0.175,
                  calm_above: float = 1.2, calm_min: float = 2e-3, calm_until: float = 8.0,
                  calm_drops: int = 3, drop_within: float = 2e-3) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
@@ -436,6 +448,7 @@ class EnvelopeDetector(Detector):
         """A halt between moves is no obstacle: restart the slip-interval clock."""
         self._st[8] = self._st[0]
         self._st[9] = 0.0
+        self._st[13] = 0.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _envelope_run(x, self._st, *self.params)

@@ -96,8 +96,8 @@ class EnvelopeDetectorSpec(SpecModel):
     delay: PositiveTime = "5 ms"
     hold: NonNegativeTime = "2 ms"
     tau_mean: PositiveTime = "50 ms"
-    calm: Annotated[float, Field(ge=0)] = 3.5
-    calm_drop: Annotated[float, Field(gt=0)] = 0.2
+    calm: Annotated[float, Field(ge=0)] = 2.5
+    calm_drop: Annotated[float, Field(gt=0)] = 0.175
     calm_above: Annotated[float, Field(gt=1)] = 1.2
     calm_min: NonNegativeTime = "2 ms"
     calm_until: Annotated[float, Field(ge=0)] = 8.0

@@ -12,6 +12,7 @@ from micropush.bench.detectors import (
     Score,
     bench_detectors,
     detector_sets,
+    false_alarm_upper95,
     make_free_air,
     make_trace,
     physical_bounds,
@@ -113,3 +114,10 @@ def test_cli_bench_detectors_json_last_line(capsys: pytest.CaptureFixture[str]) 
     last = capsys.readouterr().out.strip().splitlines()[-1]
     report = json.loads(last)
     assert {"paper", "best", "bound_ms", "detectors", "samples_per_s"} <= set(report)
+
+
+def test_false_alarm_upper_limit() -> None:
+    # none seen in 3 min: rate below 3.0/3 per min with 95 % confidence (the "rule of three")
+    assert false_alarm_upper95(0, 3.0) == pytest.approx(-math.log(0.05) / 3.0, rel=1e-9)
+    assert false_alarm_upper95(4, 10.0) > 0.4
+    assert math.isnan(false_alarm_upper95(0, 0.0))

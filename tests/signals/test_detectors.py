@@ -713,7 +713,8 @@ def test_envelope_calm_fires_when_the_stick_slip_stops_above_the_mean() -> None:
     det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm=4.0)
     events = det.detect(times(n), plateau)
     assert len(events) == 1
-    assert k < events[0].sample < k + 100  # a few slip intervals, not the 10 ms plateau
+    # calm x the 100-sample slip interval after the last slip drop (at 4900)
+    assert abs(events[0].sample - (4900 + 4 * 100)) <= 3
     det.reset()
     assert det.detect(times(n), level) == []
     # without the calm rule the plateau, below margin x the peaks, goes unseen
