@@ -80,18 +80,21 @@ limits:
 
 # The zero between tares: the tared force is followed with a 0.5 s low-pass while it
 # stays within 0.15 uN (3x the sensor noise) of the zero, so the offset drift is taken
-# out and contact forces never are.
+# out and contact forces never are; a load growing slowly enough to be followed is
+# followed by at most 0.5 uN (the drift of 40 min at the sensor's 0.01 uN/sqrt(s)).
+# The force limit always sees the force less the tare only.
 baseline:
   track: true
   tau: "0.5 s"
   band: "0.15 uN"
+  limit: "0.5 uN"
 
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor
 # noise, below the 0.8 uN smallest pushing force of the pushing paper). Obstacle: the
 # force 12 % + 0.2 uN above the envelope of the stick-slip peaks of 5 ms and more ago,
 # for 2 ms; or the stick-slip stopping (no fast slip drop for 2.5 to 8 usual intervals,
-# after at least 3 drops) while the force stands 20 % above its mean: a part turning
+# once 4 drops were seen) while the force stands 20 % above its mean: a part turning
 # against an obstacle it met with one corner.
 # Loss: the force below 0.12 uN (about the sensor noise) for 1 ms. Break-away: a 20 %
 # drop from the peak after contact.
@@ -119,7 +122,7 @@ detectors:
     calm_above: 1.2
     calm_min: "2 ms"
     calm_until: 8.0
-    calm_drops: 3
+    calm_drops: 4
     drop_within: "2 ms"
   loss_of_object:
     kind: level

@@ -107,8 +107,8 @@ def _zeroed(force: np.ndarray, tare: float, profile: Any) -> np.ndarray:
     spec = profile.baseline
     if not spec.track:
         return tared
-    return tared - BaselineTracker(float(profile.sample_rate), tau=spec.tau,
-                                   band=spec.band).process(tared)
+    return tared - BaselineTracker(float(profile.sample_rate), tau=spec.tau, band=spec.band,
+                                   limit=spec.limit).process(tared)
 
 
 def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> Trace:

@@ -274,16 +274,15 @@ def _columns(
 
 
 def tared_force(run: RunRecord) -> NDArray[np.float64]:
-    """The measured force as the host used it, N: minus the zero in effect.
+    """The measured force less the tare offset in effect, N (as the force limit and the
+    summary's maximum take it).
 
-    Runs record that zero (tare offset plus tracked drift) as the ``zero`` channel.
-    Without it, each ``tare`` event holds the offset it measured (``value``) and its
-    last sample (``sample``); the offset applies from the next sample on, as in the
-    runtime's detectors and force limit. Samples before the first tare are left raw.
+    Each ``tare`` event holds the offset it measured (``value``) and its last sample
+    (``sample``); the offset applies from the next sample on. Samples before the first
+    tare are left raw. (The event detectors also take out the tracked drift; the
+    ``zero`` channel holds their zero.)
     """
     force = np.asarray(run.signals["force"], dtype=float).copy()
-    if "zero" in run.signals:
-        return force - np.asarray(run.signals["zero"], dtype=float)
     offset = np.zeros_like(force)
     tares = sorted(
         (int(e["sample"]), float(e["value"]))

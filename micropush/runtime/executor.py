@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from micropush.errors import ConfigError, Issue, SafetyViolation
+from micropush.errors import ConfigError, Issue, RunError, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
 from micropush.runtime.safety import Supervisor
@@ -289,16 +289,24 @@ class Executor:
     def _scan(self, blk: Any) -> list[tuple[Any, Event]]:
         """Run every detector over the block; all events, per detector, in order.
 
-        Detectors see the force less the zero: the tare offset plus the tracked drift.
+        Event detectors see the force less the zero: the tare offset plus, from the
+        first tare on, the tracked drift. The force limit sees the force less the tare
+        offset only, so no slow load taken for drift can hide from it.
         """
+        tared = blk.force - self.tare_offset
         zero = np.full(len(blk.force), self.tare_offset)
-        if self.baseline is not None:
-            zero += self.baseline.process(blk.force - self.tare_offset)
+        if self.baseline is not None and self._tared:
+            zero += self.baseline.process(tared)
         self._zero = zero
-        tared = blk.force - zero
+        zeroed = blk.force - zero
         found = []
         for d in self._all_detectors:
-            signal = blk.force if d is self.fault else tared
+            if d is self.fault:
+                signal = blk.force
+            elif d is self.supervisor.force_detector:
+                signal = tared
+            else:
+                signal = zeroed
             found.extend((d, ev) for ev in d.detect(blk.t, signal))
         return found
 
@@ -308,11 +316,13 @@ class Executor:
         return self._max_tared if self._tared else self._max_raw
 
     def _record(self, blk: Any) -> None:
-        zero = (self._zero if len(self._zero) == len(blk.force)
-                else np.full(len(blk.force), self.tare_offset))
+        zero = self._zero
+        if len(zero) != len(blk.force):
+            raise RunError(f"internal: a block of {len(blk.force)} samples was recorded "
+                           f"without being scanned")
         ok = np.isfinite(blk.force)
         if np.any(ok):
-            peak = float(np.max(np.abs(blk.force[ok] - zero[ok])))
+            peak = float(np.max(np.abs(blk.force[ok] - self.tare_offset)))
             if self._tared:
                 self._max_tared = max(self._max_tared, peak)
             else:

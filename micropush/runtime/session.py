@@ -63,7 +63,9 @@ def _limits(experiment: Any, profile: Any) -> Limits:
 
 def _baseline(profile: Any, sample_rate_Hz: float) -> BaselineTracker | None:
     spec = profile.baseline
-    return BaselineTracker(sample_rate_Hz, tau=spec.tau, band=spec.band) if spec.track else None
+    if not spec.track:
+        return None
+    return BaselineTracker(sample_rate_Hz, tau=spec.tau, band=spec.band, limit=spec.limit)
 
 
 def _dump(model: Any) -> dict[str, Any]:

@@ -6,7 +6,9 @@ long run a fixed contact level of a few tenths of a micronewton would start to f
 nothing, or miss. The tracker follows the tared force with a slow first-order low-pass
 (``tau``, s) only while it stays within ``band`` (N) of the tracked zero, that is while
 nothing touches the tip; any contact force leaves the band and freezes the zero, so
-pushing forces are never taken for drift.
+pushing forces are never taken for drift. A load that grows slowly enough to stay in
+the band would be followed, so the tracked drift is held within ``limit`` (N) of the
+tare; beyond that the detectors see the rest.
 """
 
 from __future__ import annotations
@@ -23,12 +25,12 @@ __all__ = ["BaselineTracker"]
 
 
 @njit(cache=True)
-def _baseline_run(x, st, a, band, out):
+def _baseline_run(x, st, a, band, limit, out):
     b = st[0]
     for i in range(x.shape[0]):
         v = x[i]
         if abs(v - b) < band:  # False for NaN: a bad sample never moves the zero
-            b += a * (v - b)
+            b = min(limit, max(-limit, b + a * (v - b)))
         out[i] = b
     st[0] = b
 
@@ -36,16 +38,19 @@ def _baseline_run(x, st, a, band, out):
 class BaselineTracker:
     """The drift of the zero since the last tare, per sample, in N (see module doc)."""
 
-    def __init__(self, sample_rate_Hz: float, *, tau: float = 0.5, band: float = 0.15e-6) -> None:
+    def __init__(self, sample_rate_Hz: float, *, tau: float = 0.5, band: float = 0.15e-6,
+                 limit: float = 0.5e-6) -> None:
         for field, ok, message in (
             ("sample_rate", sample_rate_Hz > 0, "must be > 0 Hz"),
             ("tau", tau > 0, "must be > 0 s"),
             ("band", band > 0, "must be > 0 N"),
+            ("limit", limit >= 0, "must be >= 0 N"),
         ):
             if not ok:
                 raise ConfigError(Issue("<baseline>", 1, 1, f"baseline.{field}", message))
         self.tau = tau
         self.band = band
+        self.limit = limit
         self._a = 1.0 - math.exp(-1.0 / (sample_rate_Hz * tau))
         self._st = np.zeros(1)
 
@@ -68,5 +73,5 @@ class BaselineTracker:
         """The tracked drift (N) at each sample of a block of tared force (N)."""
         x = np.ascontiguousarray(np.asarray(tared, dtype=float))
         out = np.empty_like(x)
-        _baseline_run(x, self._st, self._a, self.band, out)
+        _baseline_run(x, self._st, self._a, self.band, self.limit, out)
         return out

@@ -133,10 +133,11 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
         if f > floor:
             st[2] += 1.0
         else:
+            # out of contact: the stick-slip of the next contact is learnt anew
             st[2] = 0.0
             st[8] = f
-            st[9] = 0.0
-            st[13] = 0.0
+            for j in (9, 10, 11, 12, 13):
+                st[j] = 0.0
             continue
         armed = st[2] >= arm_n
         # slip drops: fast falls (within drop_n samples of the peak) of the stick-slip
@@ -170,7 +171,7 @@ def _envelope_run(x, st, a_fast, decay, margin, offset, floor, arm_n, refr_n, de
         if not armed:
             st[7] += 0.02 * (v - st[7])
             continue
-        calm = (calm_k > 0.0 and st[11] > calm_drops
+        calm = (calm_k > 0.0 and st[11] >= calm_drops
                 and st[9] > max(calm_k * st[10], calm_min_n)
                 and (calm_until <= 0.0 or st[9] < calm_until * st[10])
                 and f > calm_above * st[7])
@@ -417,7 +418,7 @@ class EnvelopeDetector(Detector):
                  refractory: float = 0.5, delay: float = 5e-3, hold: float = 2e-3,
                  tau_mean: float = 50e-3, calm: float = 2.5, calm_drop: float = 0.175,
                  calm_above: float = 1.2, calm_min: float = 2e-3, calm_until: float = 8.0,
-                 calm_drops: int = 3, drop_within: float = 2e-3) -> None:
+                 calm_drops: int = 4, drop_within: float = 2e-3) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         _check(name, "tau_fast", tau_fast > 0, "must be > 0 s")
         _check(name, "tau_envelope", tau_envelope > 0, "must be > 0 s")
@@ -430,7 +431,7 @@ class EnvelopeDetector(Detector):
         _check(name, "calm_above", calm_above > 1, "must be > 1")
         _check(name, "calm_min", calm_min >= 0, "must be >= 0 s")
         _check(name, "calm_until", calm_until == 0 or calm_until > calm, "must be 0 or > calm")
-        _check(name, "calm_drops", calm_drops >= 0, "must be >= 0")
+        _check(name, "calm_drops", calm_drops >= 2, "must be >= 2 (one slip interval)")
         _check(name, "drop_within", drop_within > 0, "must be > 0 s")
         self._state_size = _RING + self._delay_n
         _check(name, "margin", margin > 1, "must be > 1")
@@ -445,10 +446,11 @@ class EnvelopeDetector(Detector):
         super().__init__(name, event, sample_rate_Hz)
 
     def new_move(self) -> None:
-        """A halt between moves is no obstacle: restart the slip-interval clock."""
+        """A halt between moves is no obstacle, and the next move's stick-slip may differ:
+        learn the slip interval anew."""
         self._st[8] = self._st[0]
-        self._st[9] = 0.0
-        self._st[13] = 0.0
+        for j in (9, 10, 11, 12, 13):
+            self._st[j] = 0.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _envelope_run(x, self._st, *self.params)

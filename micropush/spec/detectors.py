@@ -101,7 +101,7 @@ class EnvelopeDetectorSpec(SpecModel):
     calm_above: Annotated[float, Field(gt=1)] = 1.2
     calm_min: NonNegativeTime = "2 ms"
     calm_until: Annotated[float, Field(ge=0)] = 8.0
-    calm_drops: Annotated[int, Field(ge=0)] = 3
+    calm_drops: Annotated[int, Field(ge=2)] = 4
     drop_within: PositiveTime = "2 ms"
 
     @field_validator("calm_until")

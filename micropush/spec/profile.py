@@ -133,12 +133,14 @@ class ContactsSpec(SpecModel):
 
 class BaselineSpec(SpecModel):
     """Tracking of the sensor zero's drift between tares: the tared force is followed
-    with a ``tau`` (s) low-pass while within ``band`` (N) of the zero (see
+    with a ``tau`` (s) low-pass while within ``band`` (N) of the zero, and never further
+    than ``limit`` (N) from the tare (see
     :class:`micropush.signals.baseline.BaselineTracker`)."""
 
     track: bool = True
     tau: Annotated[Time, Field(gt=0)] = "0.5 s"
     band: Annotated[Force, Field(gt=0)] = "0.15 uN"
+    limit: Annotated[Force, Field(ge=0)] = "0.5 uN"
 
 
 def _default_detectors() -> dict[str, DetectorSpec]:

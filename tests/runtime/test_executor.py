@@ -14,6 +14,7 @@ from micropush.report.summary import read_events, read_signals, read_summary, re
 from micropush.runtime.executor import Abort, Executor, Outcome, build_detectors
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.runtime.session import run_experiment
+from micropush.signals.baseline import BaselineTracker
 from micropush.signals.threshold import ThresholdDetector
 from micropush.spec.actions import TareAction
 
@@ -142,14 +143,16 @@ def push_once() -> tuple[Any, Any]:
 
 
 def make_executor(
-    push_once: tuple[Any, Any], force_limit: float = 20e-6, block: int = 500
+    push_once: tuple[Any, Any], force_limit: float = 20e-6, block: int = 500,
+    baseline: BaselineTracker | None = None,
 ) -> tuple[Executor, SimulatedRig, MemoryRecorder]:
     experiment, profile = push_once
     rig = SimulatedRig(profile, experiment, seed=5)
     recorder = MemoryRecorder()
     supervisor = Supervisor(Limits(force=force_limit, x=(-5e-3, 5e-3), y=(-5e-3, 5e-3)))
     detectors = build_detectors(experiment.detectors)
-    ex = Executor(rig, recorder, supervisor, detectors, experiment.workpiece, block, resolve_macro)
+    ex = Executor(rig, recorder, supervisor, detectors, experiment.workpiece, block, resolve_macro,
+                  baseline=baseline)
     return ex, rig, recorder
 
 
@@ -220,6 +223,24 @@ def test_force_limit_aborts_and_stops_the_stage(push_once: tuple[Any, Any]) -> N
     assert not rig.is_moving()
     held = rig.step(300).stage
     np.testing.assert_array_equal(held, np.repeat(rec.channel("stage")[-1:], 300, axis=0))
+
+
+def test_force_limit_ignores_the_tracked_drift(push_once: tuple[Any, Any]) -> None:
+    # a tracker that would follow the pushing force itself (wide band, fast, 1 uN limit):
+    # the detectors' zero moves, the force limit's does not
+    greedy = BaselineTracker(10_000.0, tau=5e-3, band=100e-6, limit=1e-6)
+    limit = 2e-6
+    ex, rig, rec = make_executor(push_once, force_limit=limit, baseline=greedy)
+    ex.handlers["tare"](TareAction())
+    x, y = rig.position()
+    with pytest.raises(Abort):
+        ex.guarded_move((x, y + 500e-6), 20e-6, set())  # 0.16 uN/ms once touching
+    force = rec.channel("force") - ex.tare_offset
+    k = first_at_or_above(force, limit, start=round(TareAction().duration * rig.sample_rate_Hz))
+    assert rec.events[-1]["type"] == "force_limit" and rec.events[-1]["sample"] == k
+    assert ex.max_force == pytest.approx(abs(force[k]))
+    drift = rec.channel("zero")[k] - ex.tare_offset
+    assert 0.5e-6 < drift <= 1e-6  # the detectors' zero did follow, up to its limit
 
 
 def test_travel_target_outside_the_box_aborts_before_moving(push_once: tuple[Any, Any]) -> None:

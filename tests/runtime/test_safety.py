@@ -20,7 +20,7 @@ from micropush.report.summary import (
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.runtime.session import run_experiment
 
-from .zero import expected_zero
+from .zero import tare_zero
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 RUN_FILES = (
@@ -116,9 +116,8 @@ def test_force_limit_event_is_the_first_sample_over_the_limit(
     event = next(e for e in events if e["type"] == "force_limit")
     assert event["state"].endswith("push")
     sig = read_signals(run_dir)
-    zero = expected_zero(sig["force"], events, resolve_profile("simulated"),
-                         1.0 / float(sig["t"][1] - sig["t"][0]))
-    tared = np.abs(sig["force"] - zero)
+    # the force limit is taken about the tare alone, never the tracked drift
+    tared = np.abs(sig["force"] - tare_zero(len(sig["force"]), events))
     over = np.flatnonzero(tared[tare["sample"] + 1 :] >= experiment.limits.force)
     assert event["sample"] == tare["sample"] + 1 + int(over[0])
     assert event["sample"] > contact["sample"]

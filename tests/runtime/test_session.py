@@ -19,7 +19,7 @@ from micropush.report.summary import (
 from micropush.runtime.session import RunResult, run_experiment
 from micropush.units import parse_quantity
 
-from .zero import expected_zero
+from .zero import tare_zero
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 
@@ -137,8 +137,7 @@ def test_max_force_is_the_largest_tared_force(tmp_path: Path) -> None:
     force = sig["force"]
     # every sample after the first tare, about the zero in force when it was recorded
     # (a tare's own samples are taken about the zero before it)
-    zero = expected_zero(force, events, resolve_profile("simulated"),
-                         1.0 / float(sig["t"][1] - sig["t"][0]))
+    zero = tare_zero(len(force), events)
     first = tares[0]["sample"]
     tared_max = float(np.max(np.abs(force[first + 1 :] - zero[first + 1 :])))
     assert s.max_force_uN == pytest.approx(tared_max * 1e6, rel=1e-9)

@@ -90,3 +90,13 @@ def test_reset_snapshot_and_restore() -> None:
 def test_bad_settings_are_config_errors(kwargs: dict[str, float], field: str) -> None:
     with pytest.raises(ConfigError, match=field):
         BaselineTracker(RATE_HZ, **kwargs)
+
+
+def test_a_slow_load_is_followed_no_further_than_the_limit() -> None:
+    # 0.1 uN/s: slow enough to stay in the band, so the tracker follows it, but only so far
+    n = 300_000
+    noise = 0.05 * UN * np.random.default_rng(9).standard_normal(n)
+    load = 0.1 * UN * np.arange(n) / RATE_HZ + noise
+    zero = BaselineTracker(RATE_HZ, limit=0.5 * UN).process(load)
+    assert float(np.max(zero)) == pytest.approx(0.5 * UN, rel=1e-12)
+    assert float(load[-1] - zero[-1]) > 2.0 * UN  # the rest of the 3 uN load is seen

@@ -754,3 +754,31 @@ def test_envelope_calm_counts_fast_drops_only() -> None:
     det.reset()
     events = det.detect(t, stick_slip)
     assert events and 12000 < events[0].sample < 12000 + 500
+
+
+def test_envelope_learns_the_slip_interval_anew_after_contact_or_move() -> None:
+    fast = 1 * UN + 1 * UN * (np.arange(5000) % 20) / 19  # 2 ms stick-slip
+    slow = 1 * UN + 1 * UN * (np.arange(5000) % 150) / 149  # 15 ms stick-slip
+    gap = np.zeros(1000)
+    x = np.concatenate([fast, gap, slow])
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0)
+    assert det.detect(times(len(x)), x) == []  # the slower stick-slip after a loss is no stop
+    fresh = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0)
+    assert fresh.detect(times(5000), slow) == []
+    # in contact throughout, a new move at another speed changes the slip interval
+    moved = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0)
+    assert moved.detect(times(5000), fast) == []
+    moved.new_move()
+    assert moved.detect(times(5000) + 0.5, slow) == []
+
+
+@pytest.mark.parametrize("drops", [2, 4, 6])
+def test_envelope_calm_waits_for_calm_drops_drops(drops: int) -> None:
+    # arm_after 0: armed at once; slip drops at samples 100, 200, ...; then a held force
+    n_drops = 4
+    saw = 1 * UN + 1 * UN * (np.arange(100 * n_drops + 60) % 100) / 99
+    x = np.concatenate([saw, np.full(3000, 1.9 * UN)])
+    det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, margin=10.0, calm_drops=drops,
+                           calm_until=0.0, arm_after=0.0)
+    events = det.detect(times(len(x)), x)
+    assert bool(events) == (drops <= n_drops)
