@@ -80,14 +80,15 @@ limits:
 
 # The zero between tares: the tared force is followed with a 0.5 s low-pass while it
 # stays within 0.15 uN (3x the sensor noise) of the zero, so the offset drift is taken
-# out and contact forces never are; a load growing slowly enough to be followed is
-# followed by at most 0.5 uN (the drift of 40 min at the sensor's 0.01 uN/sqrt(s)).
+# out and contact forces never are; a load growing slowly enough to be followed (below
+# 0.3 uN/s) is followed by at most 2 uN (nearly 5 times the 0.42 uN that the sensor's
+# 0.01 uN/sqrt(s) drifts in 30 min without a tare).
 # The force limit always sees the force less the tare only.
 baseline:
   track: true
   tau: "0.5 s"
   band: "0.15 uN"
-  limit: "0.5 uN"
+  limit: "2 uN"
 
 # Default event detectors, one setting for the whole friction range (measured by
 # `micropush bench detectors`). Contact: the filtered force past 0.3 uN (6x the sensor

@@ -140,7 +140,7 @@ class BaselineSpec(SpecModel):
     track: bool = True
     tau: Annotated[Time, Field(gt=0)] = "0.5 s"
     band: Annotated[Force, Field(gt=0)] = "0.15 uN"
-    limit: Annotated[Force, Field(ge=0)] = "0.5 uN"
+    limit: Annotated[Force, Field(ge=0)] = "2 uN"
 
 
 def _default_detectors() -> dict[str, DetectorSpec]:
