@@ -111,6 +111,13 @@ def _zeroed(force: np.ndarray, tare: float, profile: Any) -> np.ndarray:
                                    limit=spec.limit).process(tared)
 
 
+def _signals(blocks: list[Any], tare: float, profile: Any) -> tuple[np.ndarray, ...]:
+    """Time (s), force as the detectors see it (N) and true force (N) of the blocks."""
+    t = np.concatenate([b.t for b in blocks])
+    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
+    return t, f, np.concatenate([b.force_true for b in blocks])
+
+
 def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> Trace:
     """A long move through free air (at most 2 um/s, from 2 mm short of the part away
     from it): every contact event on it is a false alarm, with the offset drifting."""
@@ -122,9 +129,7 @@ def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> T
     rig.move((0.0, -2e-3 - speed * seconds), speed)
     n = round(seconds * rig.sample_rate_Hz)
     blocks = [rig.step(min(50_000, n - k)) for k in range(0, n, 50_000)]
-    t = np.concatenate([b.t for b in blocks])
-    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
-    ft = np.concatenate([b.force_true for b in blocks])
+    t, f, ft = _signals(blocks, tare, profile)
     truth: dict[str, list[float]] = {e: [] for e in EVENTS}
     end = float(t[-1])
     return Trace(t, f, ft, truth, (float(t[0]), end), (end, end), 1.0, False)
@@ -165,9 +170,7 @@ def make_trace(experiment: Any, profile: Any, seed: int, scale: float,
         rig.move((x + 320e-6, y), SPEED)
         blocks += _collect(rig, lambda b: False)
         blocks.append(rig.step(1000))
-    t = np.concatenate([b.t for b in blocks])
-    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
-    ft = np.concatenate([b.force_true for b in blocks])
+    t, f, ft = _signals(blocks, tare, profile)
     contact = np.concatenate([b.contact for b in blocks]) > 0
     slipping = np.concatenate([b.slipping for b in blocks]) > 0
     truth: dict[str, list[float]] = {e: [] for e in EVENTS}
