@@ -50,11 +50,6 @@ scene:
 limits:
   force: "20 uN"
 
-detectors:
-  contact:
-    kind: threshold
-    threshold: "0.5 uN"
-
 # Judged on the camera's estimate. One open-loop central push cannot hold the part's
 # angle (central pushing is unstable, the pushing paper's Fig. 5): the tolerances are what
 # a single 300 um push promises, not what a closed-loop straight push reaches.

@@ -77,11 +77,6 @@ scene:
 limits:
   force: "40 uN"
 
-detectors:
-  contact:
-    kind: threshold
-    threshold: "0.5 uN"
-
 run:
   initial: tare
   states:

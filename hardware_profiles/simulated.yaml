@@ -127,5 +127,10 @@ baseline:
   limit: "2 uN"
 
 # Event detectors: the defaults (`micropush schema profile` shows them, and every run
-# writes them out in its profile.yaml). A `detectors:` map here replaces them, one
-# detector per name.
+# writes them out in its profile.yaml). They follow what the rig states and measures,
+# not one operating point: their levels are k_sigma times the noise each tare measures
+# (through their filter) plus k_zero times the zero's possible drift, at least a floor;
+# their filter, hold and arming follow each move's speed and force rate (the
+# stiffness above times the speed); the obstacle detector compares the force with the
+# push's own slip peaks. Chosen on seeds 0-19 of `micropush bench detectors
+# --conditions`. A `detectors:` map here replaces them, one detector per name.

@@ -101,7 +101,7 @@ def test_push_once_run_directory_is_complete(push_once_run: tuple[Path, int, str
 def test_push_once_summary_contract(push_once_run: tuple[Path, int, str], spec: Any) -> None:
     run_dir, _, _ = push_once_run
     s = read_summary(run_dir)
-    threshold_uN = spec.detectors["contact"].threshold * 1e6
+    floor_uN = resolve_profile("simulated").detectors["contact"].floor * 1e6
     limit_uN = spec.limits.force * 1e6
     assert s.status == "succeeded"
     assert s.seed == spec.seed
@@ -114,7 +114,7 @@ def test_push_once_summary_contract(push_once_run: tuple[Path, int, str], spec: 
     assert s.error.position_um == pytest.approx(expected_error)
     assert s.error.angle_deg == pytest.approx(abs(s.final_pose.theta_deg - s.goal.theta_deg))
     assert s.force_limit_uN == pytest.approx(limit_uN) == 20.0
-    assert threshold_uN < s.max_force_uN < limit_uN
+    assert floor_uN < s.max_force_uN < limit_uN
     assert s.events.get("contact") == 1
     assert "force_limit" not in s.events and "fault" not in s.events
     assert s.frames > 0

@@ -108,6 +108,11 @@ class ForceSensor(Protocol):
         """The cantilever's stiffness along its sensitive direction, N/m."""
         ...
 
+    @property
+    def drift_N_per_sqrt_s(self) -> float:
+        """The stated random-walk density of the reading's zero, N/sqrt(s)."""
+        ...
+
 
 @runtime_checkable
 class Camera(Protocol):

@@ -38,6 +38,7 @@ from micropush.mechanics.geometry import edge_facing, edge_point, outward_normal
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
+from micropush.signals.context import SensorFacts
 from micropush.signals.events import SAFETY_EVENTS, Event
 
 __all__ = ["Abort", "Executor", "Outcome", "Recording", "StopRecord", "robust_rms"]
@@ -157,6 +158,7 @@ class Executor:
                 force_limit=limits.force,
                 fault_stall=policy.fault_stall,
                 baseline=baseline,
+                sensor=SensorFacts.of(rig.force),
             )
         self.tare_offset = 0.0
         self._tared = False
@@ -321,14 +323,22 @@ class Executor:
         except SafetyViolation as exc:
             raise Abort(str(exc)) from exc
         stop_on = set(until) | set(SAFETY_EVENTS)
+        start = self.rig.stage.position()
+        rate = force_rate(start, target, speed, self.rig.force.stiffness_N_per_m)
         if self.on_device:
             assert self.rig.guard is not None
             status = self.rig.guard.move_until(target, speed, until)
         else:
             assert self.bank is not None
-            start = self.rig.stage.position()
-            self.bank.new_move(force_rate(start, target, speed, self.rig.force.stiffness_N_per_m))
+            self.bank.new_move(rate, speed)
             status = self.rig.stage.move(target, speed)
+        self._event(
+            Event(
+                "move", self.rig.time, "runtime", rate, status.start_sample, ",".join(sorted(until))
+            ),
+            target_um=[target[0] * 1e6, target[1] * 1e6],
+            speed_um_per_s=speed * 1e6,
+        )
         found: Event | None = None
         safety: Event | None = None
         at_event = final = np.array(self.rig.stage.position())
@@ -337,7 +347,14 @@ class Executor:
             while not status.done:
                 blk, events = self._read(self.block)
                 final = blk.stage[-1]
-                hits = [e for e in events if e.type in stop_on and e.sample >= status.start_sample]
+                end = status.stop_sample if status.done else None
+                hits = [
+                    e
+                    for e in events
+                    if e.type in stop_on
+                    and e.sample >= status.start_sample
+                    and (end is None or e.sample <= end)
+                ]
                 if hits and found is None:
                     found = hits[0]
                     at_event = blk.stage[found.sample - blk.first_sample]
@@ -348,6 +365,16 @@ class Executor:
         finally:
             self._in_move = False
         travel = float(np.hypot(*(final - at_event)))
+        self._event(
+            Event(
+                "move_end",
+                self.rig.time,
+                "runtime",
+                float(np.hypot(*(final - start))),
+                status.stop_sample if status.stop_sample is not None else self.rig.samples - 1,
+                status.outcome or "",
+            ),
+        )
         outcome = self._ended(status, found, set(until), travel)
         if safety is not None:  # also when another event had already stopped the move
             self._abort_on(safety)

@@ -1,10 +1,11 @@
 """A bank of detectors run together over one force signal, by blocks or sample by sample.
 
 The bank holds what all detectors of a run share: the force zero (the tare plus the
-tracked drift of the sensor offset, :mod:`.baseline`), the force limit and the sensor
-fault check. Each detector sees the signal meant for it: event detectors the force less
-the zero, the force limit the force less the tare alone (no slow load taken for drift can
-hide from it), the fault check the raw reading.
+tracked drift of the sensor offset, :mod:`.baseline`; it is tracked only while no
+detector holds a contact, since the zero cannot be seen under a load), the force limit
+and the sensor fault check. Each detector sees the signal meant for it: event detectors
+the force less the zero, the force limit the force less the tare alone (no slow load
+taken for drift can hide from it), the fault check the raw reading.
 
 One compiled per-sample step (:func:`bank_sample`) does all of it, and it runs in two
 places: on the host over each block the runtime reads (host guards, :meth:`DetectorBank.scan`),
@@ -22,7 +23,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from micropush.signals.baseline import BaselineTracker
+from micropush.signals.baseline import BaselineTracker, baseline_step
+from micropush.signals.context import Context, SensorFacts
 from micropush.signals.detectors import (
     BREAK_AWAY,
     CUSUM,
@@ -56,7 +58,11 @@ __all__ = [
 #: Which signal a detector of the bank sees.
 SIGNAL_ZEROED, SIGNAL_TARED, SIGNAL_RAW = 0, 1, 2
 
-_MAX_PARAMS = 20
+_MAX_PARAMS = 24
+#: The drift tracking's band is at least this many times the gate's noise.
+GATE_K_SIGMA = 4.0
+#: How long a zero must last without drift tracking, for the detectors' levels: a push, s.
+UNTRACKED_ZERO_S = 10.0
 
 
 def force_rate(
@@ -74,7 +80,7 @@ def force_rate(
 def _detect_one(code, xs, ts, st, p):
     """One call of the kernel ``code`` on the one-sample arrays xs, ts: (k, value, aux)."""
     if code == LEVEL:
-        k, v = _level_run(xs, st, p[0], p[1], p[2] != 0.0, p[3], p[4])
+        k, v = _level_run(xs, st, p[0], p[1], p[2], p[3], p[4] != 0.0, p[5])
     elif code == RATIO:
         k, v = _ratio_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5] != 0.0, p[6], p[7], p[8])
     elif code == ENVELOPE:
@@ -88,7 +94,7 @@ def _detect_one(code, xs, ts, st, p):
             p[4],
             p[5],
             p[6],
-            int(p[7]),
+            p[7],
             p[8],
             p[9],
             p[10],
@@ -98,11 +104,17 @@ def _detect_one(code, xs, ts, st, p):
             p[14],
             p[15],
             p[16],
+            p[17],
+            p[18],
+            p[19],
+            p[20],
+            p[21],
+            p[22],
         )
     elif code == CUSUM:
         k, v = _cusum_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])
     elif code == BREAK_AWAY:
-        k, v = _break_run(xs, st, p[0], p[1], p[2], p[3], p[4])
+        k, v = _break_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5], p[6])
     elif code == THRESHOLD:
         k, v = _threshold_run(xs, st, p[0], p[1])
     elif code == FAULT:
@@ -117,18 +129,23 @@ def _detect_one(code, xs, ts, st, p):
 def bank_sample(v, t, zs, zp, codes, params, states, sig, xs, ts, out, n_out, k):
     """Run every detector of a bank on one raw force sample ``v`` (N) at time ``t`` (s).
 
-    ``zs`` is the zero's state ``[tare offset, tracked drift, tared (0/1)]`` and ``zp``
-    the tracker's ``[a, band, limit, track (0/1)]``; ``xs``, ``ts`` are one-sample scratch
-    arrays. Each event is written to ``out[n_out] = (k, detector index, value, aux)``;
-    returns the zero in use (N) and the new event count.
+    ``zs`` is the zero's state ``[tare offset, tared (0/1), tracked drift, gate]`` and
+    ``zp`` the tracker's ``[a, band, limit, track (0/1), gate a]``; ``xs``, ``ts`` are
+    one-sample scratch arrays. Each event is written to ``out[n_out] = (k, detector
+    index, value, aux)``; returns the zero in use (N) and the new event count.
     """
     tared = v - zs[0]
-    if zs[2] != 0.0 and zp[3] != 0.0:
-        d = zs[1]
-        if abs(tared - d) < zp[1]:  # False for NaN: a bad sample never moves the zero
-            d = min(zp[2], max(-zp[2], d + zp[0] * (tared - d)))
-        zs[1] = d
-    zero = zs[0] + zs[1]
+    if zs[1] != 0.0 and zp[3] != 0.0:
+        # the zero is seen only without contact: no detector may hold one
+        touching = False
+        for j in range(codes.shape[0]):
+            c = codes[j]
+            if (c == LEVEL or c == ENVELOPE or c == BREAK_AWAY) and states[j, 1] != 0.0:  # noqa: SIM109
+                touching = True
+                break
+        if not touching:
+            baseline_step(tared, zs[2:], zp[0], zp[1], zp[2], zp[4])
+    zero = zs[0] + zs[2]
     zeroed = v - zero
     ts[0] = t
     for j in range(codes.shape[0]):
@@ -165,6 +182,8 @@ class DetectorBank:
         force_limit: the limit of the tared |force|, N; its event is ``force_limit``.
         fault_stall: a reading unchanged (or no sample) for this long is a fault, s.
         baseline: tracks the drift of the zero between tares (None: the tare alone).
+        sensor: what the rig states of its force channel, which the detectors follow
+            with each tare's noise and each move (None: no noise, no motion).
 
     The detectors' states move into the bank's arrays (:meth:`Detector.adopt_state`),
     so the bank and its detectors are one state, whichever of them is stepped.
@@ -178,6 +197,7 @@ class DetectorBank:
         force_limit: float,
         fault_stall: float,
         baseline: BaselineTracker | None = None,
+        sensor: SensorFacts | None = None,
     ) -> None:
         self.force_limit = ThresholdDetector(
             "safety", "force_limit", force_limit, rearm=0.9, sample_rate_Hz=sample_rate_Hz
@@ -195,16 +215,20 @@ class DetectorBank:
         self.states = np.zeros((n, max(len(d.state) for d in self.detectors)))
         for j, d in enumerate(self.detectors):
             d.adopt_state(self.states[j])
-        self.zero_state = np.zeros(3)
-        #: The noise found at the last tare (N, RMS) and the force rate of the move (N/s).
-        self.noise = 0.0
-        self.rate = 0.0
+        self.zero_state = np.zeros(4)
+        #: What the detectors follow: the rig's facts, the last tare's noise, the move.
+        context = Context.stated(sensor) if sensor is not None else Context.quiet(sample_rate_Hz)
+        self.context = context.with_zero_horizon(
+            baseline.tau / 2.0 if baseline is not None else UNTRACKED_ZERO_S
+        )
         track = baseline is not None
         self.zero_params = np.array(
-            [baseline._a, baseline.band, baseline.limit, 1.0]
+            [baseline._a, baseline.band, baseline.limit, 1.0, baseline._a_gate]
             if baseline is not None
-            else [0.0, 0.0, 0.0, 0.0]
+            else [0.0, 0.0, 0.0, 0.0, 0.0]
         )
+        self._band = baseline.band if baseline is not None else 0.0
+        self._gate = baseline.gate if baseline is not None else 0.0
         self.tracks_drift = track
 
     @property
@@ -215,24 +239,31 @@ class DetectorBank:
     def tare(self, offset: float, noise: float | None = None) -> None:
         """Take ``offset`` (N) as the new zero; the tracked drift starts again from it.
         ``noise`` (N, RMS) is the noise measured at this tare, which the detectors'
-        levels follow."""
-        self.zero_state[:] = (offset, 0.0, 1.0)
+        levels follow. A tare is taken at rest: no contact holds across it, and every
+        event detector starts afresh on the new zero."""
+        self.zero_state[:] = (offset, 1.0, 0.0, 0.0)
+        for d in self.detectors[:-2]:
+            d.tared()
         if noise is not None:
-            self.noise = float(noise)
+            self.context = self.context.with_noise(noise)
+            if self._gate > 0.0:
+                # the gate's band stays clear of the gate's own noise
+                gate_noise = self.context.filtered_noise(self._gate)
+                self.zero_params[1] = max(self._band, GATE_K_SIGMA * gate_noise)
             self._adapt()
 
-    def new_move(self, rate: float = 0.0) -> None:
+    def new_move(self, rate: float = 0.0, speed: float = 0.0) -> None:
         """A new move begins at a force rate of ``rate`` (N/s, stiffness times the
-        stage's speed along the sensitive axis): detectors forget what depends on the
-        stage's motion, and their times follow the rate."""
-        self.rate = float(rate)
+        stage's speed along the sensitive axis) and a stage speed of ``speed`` (m/s):
+        detectors forget what depends on the stage's motion, and their times follow."""
+        self.context = self.context.with_move(rate, speed)
         for d in self.detectors:
             d.new_move()
         self._adapt()
 
     def _adapt(self) -> None:
         for j, d in enumerate(self.detectors):
-            d.adapt(self.noise, self.rate)
+            d.adapt(self.context)
             self.params[j, : len(d.params)] = [float(p) for p in d.params]
 
     def stops(self, until: Collection[str]) -> np.ndarray:

@@ -7,13 +7,15 @@ from typing import Any
 
 from micropush.signals.bank import DetectorBank
 from micropush.signals.baseline import BaselineTracker
+from micropush.signals.context import SensorFacts
 from micropush.signals.detectors import KINDS, Detector, ThresholdDetector
 
 __all__ = ["baseline_tracker", "build_detectors", "detector_from_spec", "guard_bank"]
 
 
 def detector_from_spec(name: str, spec: Any, sample_rate_Hz: float) -> Detector:
-    """The detector a spec of :mod:`micropush.spec.detectors` describes."""
+    """The detector a spec of :mod:`micropush.spec.detectors` describes (adaptive ones
+    start from a quiet context until a bank adapts them)."""
     settings = spec.model_dump(exclude={"kind", "event"})
     if spec.kind == "threshold":
         return ThresholdDetector(
@@ -31,7 +33,9 @@ def baseline_tracker(spec: Any, sample_rate_Hz: float) -> BaselineTracker | None
     """The drift tracker a ``baseline:`` spec asks for, or None when it is off."""
     if not spec.track:
         return None
-    return BaselineTracker(sample_rate_Hz, tau=spec.tau, band=spec.band, limit=spec.limit)
+    return BaselineTracker(
+        sample_rate_Hz, tau=spec.tau, band=spec.band, limit=spec.limit, gate=spec.gate
+    )
 
 
 def guard_bank(
@@ -41,13 +45,16 @@ def guard_bank(
     force_limit: float,
     fault_stall: float,
     baseline: Any,
+    sensor: SensorFacts | None = None,
 ) -> DetectorBank:
     """The bank a guard runs: the named detectors, the force limit (N), the fault check
-    (``fault_stall``, s) and the zero's drift tracking (a ``baseline:`` spec)."""
+    (``fault_stall``, s) and the zero's drift tracking (a ``baseline:`` spec); the
+    detectors follow ``sensor`` (the rig's stated force channel) with each tare and move."""
     return DetectorBank(
         list(build_detectors(detectors, sample_rate_Hz).values()),
         sample_rate_Hz,
         force_limit=force_limit,
         fault_stall=fault_stall,
         baseline=baseline_tracker(baseline, sample_rate_Hz),
+        sensor=sensor,
     )

@@ -42,6 +42,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from micropush.errors import ConfigError, Issue
+from micropush.signals.context import Context
 from micropush.signals.events import Event
 from micropush.spec.detectors import DETECTOR_SPECS
 
@@ -56,6 +57,12 @@ def _check(name: str, field: str, ok: bool, message: str) -> None:
 
 def _alpha(tau: float, dt: float) -> float:
     return 1.0 - math.exp(-dt / tau)
+
+
+def _change_noise(a: float, noise: float) -> float:
+    """The mean |change per sample| (N) of white noise of RMS ``noise`` (N, before the
+    filter) after a first-order low-pass of coefficient ``a``."""
+    return math.sqrt(2.0 / math.pi) * a * noise * math.sqrt(2.0 / (2.0 - a))
 
 
 @njit(cache=True, inline="always")
@@ -107,120 +114,166 @@ def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n
     return -1, 0.0
 
 
+@njit(cache=True, inline="always")
+def _touch(st, f, on, off, hold_n, zk, ic):
+    """One sample of the contact state: st[1] in contact (0/1), st[2] the release count,
+    st[ic] the samples since the touch. Returns 1 at a touch, -1 at a release, 0
+    otherwise. The count rises while the force is below ``off``, falls back while it is
+    between ``off`` and ``on`` and restarts when it passes ``on``: noise about ``off``
+    slows a release down without undoing it. While in contact nothing can track the
+    zero's drift, so both levels rise by ``zk`` x sqrt(samples since the touch)."""
+    if st[1] == 0.0:
+        if f > on:
+            st[1] = 1.0
+            st[2] = 0.0
+            st[ic] = 0.0
+            return 1
+        return 0
+    st[ic] += 1.0
+    grow = zk * math.sqrt(st[ic])
+    if f > on + grow:
+        st[2] = 0.0
+    elif f < off + grow:
+        st[2] += 1.0
+        if st[2] > hold_n:
+            st[1] = 0.0
+            st[2] = 0.0
+            return -1
+    elif st[2] > 0.0:
+        st[2] -= 1.0
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _filter(st, v, a):
+    """One sample of the fast low-pass (st[0]); st[3] marks a started filter."""
+    if st[3] == 0.0:
+        st[0] = v
+        st[3] = 1.0
+    st[0] += a * (v - st[0])
+    return st[0]
+
+
 @njit(cache=True)
 def _envelope_run(
     x,
     st,
-    a_fast,
+    a,
+    on,
+    off,
+    hold_n,
+    drop,
+    drop_min,
     decay,
+    a_mean,
     margin,
     offset,
-    floor,
+    fire_n,
     arm_n,
-    refr_n,
-    delay_n,
-    hold_n,
-    a_mean,
-    calm_k,
-    calm_drop,
-    calm_above,
-    calm_min_n,
-    calm_until,
-    calm_drops,
-    drop_n,
+    calm,
+    a_lag,
+    rise,
+    visible,
+    zk,
+    k_spread,
+    sustain_n,
+    a_vs,
+    a_vl,
+    settle_n,
+    k_peak,
 ):
-    # st: fast, envelope, above_floor_count, refractory_left, started, ring position,
-    #     samples above the level so far, mean, peak since the last slip drop, samples
-    #     since that drop, mean interval between drops, drops seen, samples since that
-    #     peak, falling (in a drop); then delay_n past envelope values (the envelope
-    #     delay_n samples ago)
+    # st: fast, in contact, release count, started, peak, envelope, armed, samples above
+    #     the reference, samples since the last slip, mean interval between slips, slips
+    #     seen, mean force, samples since the touch (arming), lagging force, samples in
+    #     contact, mean slip peak, mean squared deviation of the slip peaks, samples of a
+    #     calm plateau, last fast force, short and long mean change per sample, falling
+    #     from a confirmed slip (st[4] then follows the trough)
     for i in range(x.shape[0]):
-        v = x[i]
-        if st[4] == 0.0:
-            st[0] = v
-            st[1] = v
-            st[4] = 1.0
-            st[7] = v
-            st[8] = v
-            for j in range(delay_n):
-                st[_RING + j] = v
-        st[0] += a_fast * (v - st[0])
-        f = st[0]
-        pos = int(st[5])
-        past = st[_RING + pos]
-        st[1] = max(f, st[1] * decay)
-        st[_RING + pos] = st[1]
-        st[5] = (pos + 1) % delay_n
-        if f > floor:
-            st[2] += 1.0
-        else:
-            # out of contact: the stick-slip of the next contact is learnt anew
-            st[2] = 0.0
-            st[8] = f
-            for j in (9, 10, 11, 12, 13):
+        f = _filter(st, x[i], a)
+        change = _touch(st, f, on, off, hold_n, zk, 14)
+        if change == 1:
+            st[4] = f
+            st[11] = f
+            st[13] = f
+            for j in (5, 6, 7, 8, 9, 10, 12, 15, 16, 17, 19, 20, 21):
                 st[j] = 0.0
+            st[18] = f
+        if st[1] == 0.0:
             continue
-        armed = st[2] >= arm_n
-        # slip drops: fast falls (within drop_n samples of the peak) of the stick-slip
-        # that free pushing shows, one per slip; a slow fall of the friction level is none
-        fall = calm_drop * st[7]
-        st[9] += 1.0
-        if st[13] > 0.0:
-            # falling: follow the trough until the stick resumes
-            if f < st[8]:
-                st[8] = f
-            elif f > st[8] + 0.5 * fall:
-                st[13] = 0.0
-                st[8] = f
-                st[12] = 0.0
-        else:
-            if f > st[8]:
-                st[8] = f
-                st[12] = 0.0
+        st[5] *= decay
+        st[8] += 1.0
+        st[12] += 1.0
+        st[11] += a_mean * (f - st[11])
+        st[13] += a_lag * (f - st[13])
+        change = abs(f - st[18])
+        st[18] = f
+        st[19] += a_vs * (change - st[19])
+        if st[19] >= calm * st[20]:
+            st[20] += a_vl * (change - st[20])
+        if st[21] != 0.0:
+            # one slip is one drop: follow it down until the force rises out of the noise
+            if f < st[4]:
+                st[4] = f
+            elif f - st[4] > drop_min:
+                st[21] = 0.0
+                st[4] = f
+        elif f > st[4]:
+            st[4] = f
+        elif st[4] - f > max(drop * st[4], drop_min):
+            st[21] = 1.0
+            if st[4] > st[5]:
+                st[5] = st[4]
+            st[6] = 1.0
+            st[10] += 1.0
+            if st[10] > 1.0:
+                w = max(0.05, 1.0 / (st[10] - 1.0))
+                st[9] += w * (st[8] - st[9])
+                if st[10] == 2.0:
+                    st[15] = st[4]
+                else:
+                    dev = st[4] - st[15]
+                    st[15] += w * dev
+                    st[16] += w * (dev * dev - st[16])
+            st[8] = 0.0
+            st[4] = f
+        # st[12] counts the touch sample itself: st[12] - 1 samples of travel since
+        if st[6] == 0.0 and st[12] - 1.0 >= arm_n:
+            st[6] = 1.0
+        if st[6] == 0.0 or st[12] - 1.0 < settle_n:
+            st[7] = 0.0
+            st[17] = 0.0
+            continue
+        # stopped stick-slip: the force's sample-to-sample variability has collapsed to
+        # below ``calm`` of its usual while the force stands above every recent slip peak
+        # and the mean; only where the usual variability was well above the noise's
+        # (``visible``), i.e. where the sensor shows the stick-slip at all
+        if calm > 0.0 and st[19] < calm * st[20] and st[20] > visible:
+            if f > max(st[5], st[11]) + offset:
+                st[17] += 1.0
+                if st[17] > sustain_n:
+                    st[6] = 0.0
+                    st[7] = 0.0
+                    st[17] = 0.0
+                    st[12] = -1e300
+                    return i, f / max(st[5], st[11], 1e-300)
             else:
-                st[12] += 1.0
-            if st[12] > drop_n:
-                st[8] = f
-                st[12] = 0.0
-            if f < st[8] - fall:
-                st[11] += 1.0
-                if st[11] > 1.0:
-                    st[10] += max(0.05, 1.0 / (st[11] - 1.0)) * (st[9] - st[10])
-                st[8] = f
-                st[9] = 0.0
-                st[13] = 1.0
-        if not armed:
-            st[7] += 0.02 * (v - st[7])
-            continue
-        calm = (
-            calm_k > 0.0
-            and st[11] >= calm_drops
-            and st[9] > max(calm_k * st[10], calm_min_n)
-            and (calm_until <= 0.0 or st[9] < calm_until * st[10])
-            and f > calm_above * st[7]
-        )
-        if not calm:
-            st[7] += a_mean * (v - st[7])
-        if st[3] > 0.0:
-            st[3] -= 1.0
-            continue
-        if calm:
-            st[3] = refr_n
-            st[6] = 0.0
-            st[9] = 0.0
-            return i, f / max(st[7], floor)
-        if f > margin * past + offset:
-            st[6] += 1.0
-            if st[6] > hold_n:
-                st[6] = 0.0
-                st[3] = refr_n
-                return i, f / max(past, floor)
+                st[17] = 0.0
         else:
-            st[6] = 0.0
+            st[17] = 0.0
+        spread = math.sqrt(st[16])
+        above = max((margin - 1.0) * st[5], k_spread * spread)
+        usual = st[15] + k_peak * spread if st[10] >= 3.0 else 0.0
+        ref = max(st[5] + above, margin * st[11], usual) + offset
+        if f > ref and f - st[13] >= rise:
+            st[7] += 1.0
+            if st[7] > fire_n:
+                st[6] = 0.0
+                st[7] = 0.0
+                st[12] = -1e300
+                return i, f / max(ref - offset, 1e-300)
+        else:
+            st[7] = 0.0
     return -1, 0.0
-
-
-_RING = 14
 
 
 @njit(cache=True)
@@ -246,54 +299,33 @@ def _cusum_run(x, st, a_fast, a_slow, a_pre, drift, limit, floor, sign, arm_n, r
 
 
 @njit(cache=True)
-def _level_run(x, st, a_fast, level, rising, hold_n, rearm):
-    # st: fast, count_beyond, armed, started
+def _level_run(x, st, a, on, off, hold_n, rising, zk):
+    # st: fast, in contact, release count, started, samples in contact
     for i in range(x.shape[0]):
-        v = x[i]
-        if st[3] == 0.0:
-            st[0] = v
-            st[3] = 1.0
-        st[0] += a_fast * (v - st[0])
-        f = st[0]
-        beyond = f > level if rising else f < level
-        if beyond:
-            st[1] += 1.0
-        else:
-            st[1] = 0.0
-        if st[2] == 1.0:
-            if st[1] > hold_n:
-                st[2] = 0.0
-                return i, f
-        else:
-            back = f < level * rearm if rising else f > level / rearm
-            if back:
-                st[2] = 1.0
+        f = _filter(st, x[i], a)
+        change = _touch(st, f, on, off, hold_n, zk, 4)
+        if change == 1 and rising:
+            return i, f
+        if change == -1 and not rising:
+            return i, f
     return -1, 0.0
 
 
 @njit(cache=True)
-def _break_run(x, st, a_fast, floor, drop, arm_level, refr_n):
-    # st: fast, peak, in_contact, done, started
+def _break_run(x, st, a, on, off, hold_n, drop, drop_min, zk):
+    # st: fast, in contact, release count, started, peak, done, samples in contact
     for i in range(x.shape[0]):
-        v = x[i]
-        if st[4] == 0.0:
-            st[0] = v
-            st[4] = 1.0
-        st[0] += a_fast * (v - st[0])
-        f = st[0]
-        if f < floor:
-            st[1] = 0.0
-            st[2] = 0.0
-            st[3] = 0.0
+        f = _filter(st, x[i], a)
+        if _touch(st, f, on, off, hold_n, zk, 6) == 1:
+            st[4] = f
+            st[5] = 0.0
+        if st[1] == 0.0 or st[5] == 1.0:
             continue
-        st[2] = 1.0
-        if st[3] == 1.0:
-            continue
-        if f > st[1]:
-            st[1] = f
-        elif st[1] > arm_level and f < st[1] * (1.0 - drop):
-            st[3] = 1.0
-            return i, st[1]
+        if f > st[4]:
+            st[4] = f
+        elif st[4] - f > max(drop * st[4], drop_min):
+            st[5] = 1.0
+            return i, st[4]
     return -1, 0.0
 
 
@@ -395,14 +427,18 @@ class Detector:
     def _initial_state(self) -> None:
         """Set the state that differs from zeros at a reset."""
 
+    def tared(self) -> None:
+        """A tare took a new zero at rest: start afresh (default: :meth:`reset`)."""
+        self.reset()
+
     def new_move(self) -> None:
         """A new move begins: forget what depends on the stage's motion (default: none)."""
 
-    def adapt(self, noise_N: float, rate_N_per_s: float) -> None:
-        """Follow what the rig measures: the force noise found at the last tare (N, RMS
-        of the raw reading) and the force rate of the move under way (N/s, the stated
-        stiffness times the stage's speed along the sensitive axis). Recomputes the
-        kernel parameters that depend on them (default: none)."""
+    def adapt(self, context: Context) -> None:
+        """Follow what the rig states and measures (:class:`~.context.Context`): the
+        noise of the last tare, the sensor's bandwidth and stiffness, the move's speed
+        and force rate. Recomputes the kernel parameters that depend on them (default:
+        none)."""
 
     def snapshot(self) -> np.ndarray:
         return self._st.copy()
@@ -473,79 +509,172 @@ class RatioDetector(Detector):
         return _ratio_run(x, self._st, *self.params)
 
 
-class EnvelopeDetector(Detector):
-    """Fast force above ``margin`` x the decaying envelope of the peaks before the last
-    ``delay`` s, plus ``offset`` (N), for ``hold`` s. The delay keeps a rising obstacle
-    force from lifting its own reference.
+class _Adaptive(Detector):
+    """Base of the adaptive detectors: settings of their spec kind, the contact they
+    share (:class:`~micropush.spec.detectors._AdaptiveSpec`) and parameters recomputed
+    from each :class:`~.context.Context`."""
 
-    With ``calm`` > 0 it also fires when the stick-slip stops while the force stands
-    above ``calm_above`` x its mean: no slip drop (a fall by ``calm_drop`` x the mean
-    within ``drop_within`` s of a peak; a slow fall of the friction level is none) for
-    ``calm`` x the usual interval between drops (at least ``calm_min`` s), once
-    ``calm_drops`` drops were seen. With ``calm_until`` > 0 the rule holds only up to
-    that many intervals after the last drop: a smooth slide that has gone on for long
-    is ordinary pushing, not a stop. A part that meets an obstacle with one corner turns
-    against it on a nearly constant force before it is blocked; its stick-slip ceases
-    at once. Settings: :class:`~micropush.spec.detectors.EnvelopeDetectorSpec`.
+    kind: ClassVar[str] = ""
+
+    def __init__(
+        self,
+        name: str,
+        event: str,
+        sample_rate_Hz: float,
+        *,
+        context: Context | None = None,
+        **given: Any,
+    ) -> None:
+        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
+        p = settings(self.kind, name, given)
+        _check(name, "k_sigma", p["k_sigma"] >= 0, "must be >= 0")
+        _check(name, "k_zero", p["k_zero"] >= 0, "must be >= 0")
+        _check(name, "floor", p["floor"] > 0, "must be > 0 N")
+        _check(name, "release", 0 < p["release"] < 1, "must be between 0 and 1")
+        _check(name, "hold", p["hold"] >= 0, "must be >= 0 s")
+        _check(name, "hold_travel", p["hold_travel"] >= 0, "must be >= 0 m")
+        _check(name, "tau_min", p["tau_min"] > 0, "must be > 0 s")
+        _check(name, "tau_max", p["tau_max"] >= p["tau_min"], "must be >= tau_min")
+        self.settings = p
+        self._validate(name, p)
+        self.context = context or Context.quiet(sample_rate_Hz)
+        self.params = self._params(self.context)
+        super().__init__(name, event, sample_rate_Hz)
+
+    def _validate(self, name: str, p: dict[str, Any]) -> None:
+        """Check the kind's own settings."""
+
+    def tared(self) -> None:
+        """Start afresh with the filter at the new zero: a tare is taken at rest, so the
+        force it leaves is 0, and a first raw sample is no filtered force."""
+        self.reset()
+        self._st[0] = 0.0
+        self._st[3] = 1.0
+
+    def adapt(self, context: Context) -> None:
+        rate = context.facts.sample_rate_Hz
+        _check(
+            self.name,
+            "sample_rate",
+            abs(rate * self.dt - 1.0) < 1e-9,
+            f"the context's {rate:g} Hz is not the detector's {1.0 / self.dt:g} Hz",
+        )
+        self.context = context
+        self.params = self._params(context)
+
+    def touch(self, ctx: Context) -> tuple[float, float, float, float, float]:
+        """The filter coefficient, time constant (s), touch and release levels (N) and the
+        release hold (samples) in ``ctx``. The filter is the one that sees a ramp at the
+        move's force rate soonest, but no slower than half the release hold, and never
+        faster than the sensor's own time constant (its stated bandwidth)."""
+        p = self.settings
+        hold = max(p["hold"], ctx.travel_time(p["hold_travel"]))
+        tau = min(
+            ctx.ramp_tau(p["k_sigma"], p["tau_min"], p["tau_max"], p["floor"], p["k_zero"]),
+            max(p["tau_min"], ctx.sensor_tau, hold / 2.0),
+        )
+        on = ctx.level(p["k_sigma"], p["k_zero"], tau, p["floor"])
+        return _alpha(tau, ctx.dt), tau, on, p["release"] * on, float(round(ctx.samples(hold)))
+
+    def zero_growth(self, ctx: Context) -> float:
+        """How fast the levels rise in contact, where nothing tracks the zero: ``k_zero``
+        times the stated drift over one sample (N per sqrt(sample))."""
+        return self.settings["k_zero"] * ctx.facts.drift_N_per_sqrt_s * math.sqrt(ctx.dt)
+
+    def _params(self, ctx: Context) -> tuple[float, ...]:
+        raise NotImplementedError
+
+
+class EnvelopeDetector(_Adaptive):
+    """An obstacle: the force past ``margin`` x the envelope of the push's own peaks
+    plus an offset in noise units (see :class:`~micropush.spec.detectors.EnvelopeDetectorSpec`).
+
+    A peak enters the envelope only once a slip has confirmed it (the force fell from it
+    by ``drop`` of it and beyond the noise), so a force that keeps rising, against an
+    obstacle, never lifts its own reference. The envelope decays over a stretch of
+    travel, not of time, since the friction a part meets changes along its path; it
+    never drops below the force's mean over ``mean_travel``, so a slide without visible
+    slips (stick-slip faster than the sensor) keeps a reference too. Before the first
+    slip of a contact the part is held by static friction, and a force rising against it
+    looks the same as one rising against an obstacle: the detector waits for the
+    break-away (or ``arm_travel``, after which no part could still be stuck).
     """
 
     code = ENVELOPE
+    kind = "envelope"
+    _state_size = 22
 
-    def __init__(self, name: str, event: str, sample_rate_Hz: float, **given: Any) -> None:
-        p = settings("envelope", name, given)
-        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
-        _check(name, "tau_fast", p["tau_fast"] > 0, "must be > 0 s")
-        _check(name, "tau_envelope", p["tau_envelope"] > 0, "must be > 0 s")
-        _check(name, "delay", p["delay"] > 0, "must be > 0 s")
-        _check(name, "hold", p["hold"] >= 0, "must be >= 0 s")
-        _check(name, "tau_mean", p["tau_mean"] > 0, "must be > 0 s")
-        _check(name, "calm", p["calm"] >= 0, "must be >= 0")
-        _check(name, "calm_drop", p["calm_drop"] > 0, "must be > 0")
-        _check(name, "calm_above", p["calm_above"] > 1, "must be > 1")
-        _check(name, "calm_min", p["calm_min"] >= 0, "must be >= 0 s")
-        _check(
-            name,
-            "calm_until",
-            p["calm_until"] == 0 or p["calm_until"] > p["calm"],
-            "must be 0 or > calm",
-        )
-        _check(name, "calm_drops", p["calm_drops"] >= 2, "must be >= 2 (one slip interval)")
-        _check(name, "drop_within", p["drop_within"] > 0, "must be > 0 s")
-        _check(name, "margin", p["margin"] > 1, "must be > 1")
-        _check(name, "offset", p["offset"] >= 0, "must be >= 0 N")
-        _check(name, "floor", p["floor"] > 0, "must be > 0 N")
-        self._delay_n = max(1, round(p["delay"] * sample_rate_Hz))
-        self._state_size = _RING + self._delay_n
-        dt = 1 / sample_rate_Hz
-        self.params = (
-            _alpha(p["tau_fast"], dt),
-            math.exp(-dt / p["tau_envelope"]),
+    def _validate(self, name: str, p: dict[str, Any]) -> None:
+        _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
+        _check(name, "drop_k_sigma", p["drop_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "margin", p["margin"] >= 1, "must be >= 1")
+        _check(name, "offset_k_sigma", p["offset_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "spread_k_sigma", p["spread_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "offset", p["offset"] > 0, "must be > 0 N")
+        for f in ("envelope_travel", "mean_travel", "arm_travel"):
+            _check(name, f, p[f] > 0, "must be > 0 m")
+        _check(name, "fire_hold", p["fire_hold"] >= 0, "must be >= 0 s")
+        for f in ("settle_travel", "sustain_travel"):
+            _check(name, f, p[f] >= 0, "must be >= 0 m")
+        _check(name, "rate_k_sigma", p["rate_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "peak_k_sigma", p["peak_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "tau_rate_max", p["tau_rate_max"] > 0, "must be > 0 s")
+        _check(name, "visible", p["visible"] > 0, "must be > 0")
+        _check(name, "calm", 0 <= p["calm"] < 1, "must be >= 0 and < 1")
+        _check(name, "calm_travel", p["calm_travel"] > 0, "must be > 0 m")
+        _check(name, "rate", 0 <= p["rate"] < 1, "must be >= 0 and < 1")
+
+    def _params(self, ctx: Context) -> tuple[float, ...]:
+        p = self.settings
+        a, tau, on, off, hold_n = self.touch(ctx)
+        noise = ctx.filtered_noise(tau)
+        v = ctx.speed_m_per_s
+        decay = math.exp(-ctx.dt * v / p["envelope_travel"]) if v > 0 else 1.0
+        a_mean = 1.0 - math.exp(-ctx.dt * v / p["mean_travel"]) if v > 0 else 0.0
+        arm_n = ctx.samples(ctx.travel_time(p["arm_travel"])) if v > 0 else math.inf
+        # the rising force must keep up with ``rate`` x the move's force rate: a lagging
+        # copy of it, ``tau_rate`` behind, must trail by rate x force rate x tau_rate,
+        # which is set ``rate_k_sigma`` noise RMS above the noise
+        r = p["rate"] * ctx.rate_N_per_s
+        if r > 0:
+            tau_rate = min(p["tau_rate_max"], max(tau, p["rate_k_sigma"] * noise / r))
+            a_lag, rise = _alpha(tau_rate, ctx.dt), r * tau_rate * 0.63
+        else:
+            a_lag, rise = 0.0, -math.inf
+        return (
+            a,
+            on,
+            off,
+            hold_n,
+            p["drop"],
+            p["drop_k_sigma"] * noise,
+            decay,
+            a_mean,
             p["margin"],
-            p["offset"],
-            p["floor"],
-            p["arm_after"] * sample_rate_Hz,
-            p["refractory"] * sample_rate_Hz,
-            self._delay_n,
-            float(round(p["hold"] * sample_rate_Hz)),
-            _alpha(p["tau_mean"], dt),
+            max(p["offset"], p["offset_k_sigma"] * noise),
+            float(round(ctx.samples(p["fire_hold"]))),
+            arm_n,
             p["calm"],
-            p["calm_drop"],
-            p["calm_above"],
-            p["calm_min"] * sample_rate_Hz,
-            p["calm_until"],
-            float(p["calm_drops"]),
-            max(1.0, round(p["drop_within"] * sample_rate_Hz)),
+            a_lag,
+            rise,
+            p["visible"] * _change_noise(a, ctx.noise_N),
+            self.zero_growth(ctx),
+            p["spread_k_sigma"],
+            ctx.samples(ctx.travel_time(p["sustain_travel"])) if v > 0 else 0.0,
+            1.0 - math.exp(-ctx.dt * v / p["calm_travel"]) if v > 0 else 0.0,
+            1.0 - math.exp(-ctx.dt * v / (10.0 * p["calm_travel"])) if v > 0 else 0.0,
+            ctx.samples(ctx.travel_time(p["settle_travel"])),
+            p["peak_k_sigma"],
         )
-        super().__init__(name, event, sample_rate_Hz)
 
     def new_move(self) -> None:
-        """A halt between moves is no obstacle, and the next move's stick-slip may differ:
-        learn the slip interval anew, and wait ``arm_after`` again (a part that rested
-        breaks away with a peak)."""
-        self._st[2] = 0.0
-        self._st[8] = self._st[0]
-        for j in (9, 10, 11, 12, 13):
-            self._st[j] = 0.0
+        """A halt between moves is no obstacle and the part rested: wait for its next
+        slip (it breaks away with a peak), and count the travel to arming anew."""
+        self._st[6] = 0.0
+        self._st[7] = 0.0
+        self._st[12] = 0.0
+        self._st[21] = 0.0
+        self._st[4] = self._st[0]
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _envelope_run(x, self._st, *self.params)
@@ -590,64 +719,56 @@ class CusumDetector(Detector):
         return _cusum_run(x, self._st, *self.params)
 
 
-class LevelDetector(Detector):
-    """Fast force beyond an absolute ``level`` (N) for ``hold`` s; re-arms past ``rearm``.
+class LevelDetector(_Adaptive):
+    """A contact's beginning (``rising``) or end (``falling``), once per contact: the
+    filtered force past ``k_sigma`` times its noise (at least ``floor``), and back below
+    ``release`` of that for ``hold_travel`` of travel (at least ``hold``).
 
     Settings: :class:`~micropush.spec.detectors.LevelDetectorSpec`.
     """
 
-    _state_size = 4
+    _state_size = 5
     code = LEVEL
+    kind = "level"
 
-    def __init__(
-        self, name: str, event: str, sample_rate_Hz: float, *, rearm: float = 0.5, **given: Any
-    ) -> None:
-        p = settings("level", name, given)
-        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
-        _check(name, "level", p["level"] >= 0, "must be >= 0 N")
-        _check(name, "tau_fast", p["tau_fast"] > 0, "must be > 0 s")
-        _check(name, "hold", p["hold"] >= 0, "must be >= 0 s")
+    def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
-        self.params = (
-            _alpha(p["tau_fast"], 1 / sample_rate_Hz),
-            p["level"],
-            p["direction"] == "rising",
-            float(round(p["hold"] * sample_rate_Hz)),
-            rearm,
-        )
-        super().__init__(name, event, sample_rate_Hz)
 
-    def _initial_state(self) -> None:
-        self._st[2] = 1.0 if self.params[2] else 0.0
+    def _params(self, ctx: Context) -> tuple[float, ...]:
+        a, _, on, off, hold_n = self.touch(ctx)
+        return (a, on, off, hold_n, self.settings["direction"] == "rising", self.zero_growth(ctx))
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _level_run(x, self._st, *self.params)
 
 
-class BreakAwayDetector(Detector):
-    """First drop by ``drop`` (fraction) below the peak after contact: sliding began.
+class BreakAwayDetector(_Adaptive):
+    """Once per contact, the first fall of the force from its peak by ``drop`` of it and
+    by ``drop_k_sigma`` times the noise: the part began to slide.
 
     Settings: :class:`~micropush.spec.detectors.BreakAwayDetectorSpec`.
     """
 
-    _state_size = 5
+    _state_size = 7
     code = BREAK_AWAY
+    kind = "break_away"
 
-    def __init__(self, name: str, event: str, sample_rate_Hz: float, **given: Any) -> None:
-        p = settings("break_away", name, given)
-        _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
-        _check(name, "tau_fast", p["tau_fast"] > 0, "must be > 0 s")
+    def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
-        _check(name, "floor", p["floor"] > 0, "must be > 0 N")
-        _check(name, "arm_level", p["arm_level"] >= 0, "must be >= 0 N")
-        self.params = (
-            _alpha(p["tau_fast"], 1 / sample_rate_Hz),
-            p["floor"],
+        _check(name, "drop_k_sigma", p["drop_k_sigma"] >= 0, "must be >= 0")
+
+    def _params(self, ctx: Context) -> tuple[float, ...]:
+        a, tau, on, off, hold_n = self.touch(ctx)
+        p = self.settings
+        return (
+            a,
+            on,
+            off,
+            hold_n,
             p["drop"],
-            p["arm_level"],
-            0.0,
+            p["drop_k_sigma"] * ctx.filtered_noise(tau),
+            self.zero_growth(ctx),
         )
-        super().__init__(name, event, sample_rate_Hz)
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _break_run(x, self._st, *self.params)

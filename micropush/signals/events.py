@@ -30,9 +30,13 @@ ACTION_OUTCOMES: tuple[str, ...] = ("done", "distance", "timeout")
 MACRO_OUTCOMES: tuple[str, ...] = ("succeeded", "failed")
 #: Every event a state machine can react to.
 EVENT_TYPES: tuple[str, ...] = SIGNAL_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES + MACRO_OUTCOMES
-#: Events written to the run record only: a tare took a new zero; a tare found far more
-#: noise than the sensor states.
-RECORD_EVENTS: tuple[str, ...] = ("tare", "noise_warning")
+#: Events written to the run record only: a tare took a new zero (``value`` the offset,
+#: ``noise`` its RMS noise); a tare found far more noise than the sensor states; a move
+#: began (``value`` its force rate in N/s, ``detail`` the events it waits for), so that a
+#: record can be replayed through other detectors (:mod:`micropush.signals.replay`); a
+#: move ended (``sample`` its last, ``value`` the distance moved in m, ``detail`` how:
+#: arrived, stopped, timeout).
+RECORD_EVENTS: tuple[str, ...] = ("tare", "noise_warning", "move", "move_end")
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from pydantic_core import PydanticCustomError
 
 from micropush.spec.actions import EventName
 from micropush.spec.base import SpecModel
-from micropush.units import Force, Time
+from micropush.units import Force, Length, Time
 
 __all__ = [
     "DETECTOR_SPECS",
@@ -52,15 +52,46 @@ class ThresholdDetectorSpec(SpecModel):
     threshold: Annotated[Force, Field(ge=0)] = "0.5 uN"
 
 
-class LevelDetectorSpec(SpecModel):
-    """Fast-filtered force past an absolute ``level`` for ``hold`` (contact, loss)."""
+class _AdaptiveSpec(SpecModel):
+    """What every adaptive detector shares: its filter and when it holds a contact.
+
+    The filter's time constant is chosen per move within [``tau_min``, ``tau_max``] so
+    that a force ramp at the move's rate is seen soonest. A contact begins when the
+    filtered force passes the touch level, ``k_sigma`` times its noise (the tare's noise
+    through the filter) and at least ``floor``; it ends when the force has stayed below
+    ``release`` times the touch level for ``hold_travel`` of stage travel and at least
+    ``hold``: a slip that lets the tip lose the part for less is part of the push.
+    """
+
+    k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 6.0
+    k_zero: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
+    floor: PositiveForce = "0.1 uN"
+    release: Annotated[float, Field(gt=0, lt=1)] = 0.5
+    hold: NonNegativeTime = "0.5 ms"
+    hold_travel: Annotated[Length, Field(ge=0)] = "1.5 um"
+    tau_min: PositiveTime = "0.1 ms"
+    tau_max: PositiveTime = "5 ms"
+
+    @field_validator("tau_max")
+    @classmethod
+    def _tau_range(cls, tau_max: float, info: ValidationInfo) -> float:
+        low = info.data.get("tau_min")
+        if low is not None and tau_max < low:
+            raise PydanticCustomError(
+                "tau_max",
+                "must not be below tau_min ({high} s < {low} s)",
+                {"high": tau_max, "low": low},
+            )
+        return tau_max
+
+
+class LevelDetectorSpec(_AdaptiveSpec):
+    """A contact's beginning (``rising``: contact) or its end (``falling``: loss of the
+    object), once per contact (see :class:`_AdaptiveSpec`)."""
 
     kind: Literal["level"] = "level"
     event: EventName = "contact"
-    level: Annotated[Force, Field(ge=0)] = "0.3 uN"
-    tau_fast: PositiveTime = "0.2 ms"
     direction: Direction = "rising"
-    hold: NonNegativeTime = "0 ms"
 
 
 class RatioDetectorSpec(SpecModel):
@@ -79,45 +110,51 @@ class RatioDetectorSpec(SpecModel):
     _slow = field_validator("tau_slow")(_slow_above_fast)
 
 
-class EnvelopeDetectorSpec(SpecModel):
-    """Fast force above ``margin`` x the envelope of earlier peaks plus ``offset``; or
-    (``calm`` > 0) the stick-slip stopping while the force stands above ``calm_above``
-    x its mean: no slip drop for ``calm`` (up to ``calm_until``, 0 = no limit) times the
-    usual interval between drops (falls by ``calm_drop`` x the mean within
-    ``drop_within`` of a peak), once ``calm_drops`` drops were seen (see
-    :class:`micropush.signals.detectors.EnvelopeDetector`)."""
+class EnvelopeDetectorSpec(_AdaptiveSpec):
+    """An obstacle: the force rising past the envelope of the push's own peaks.
+
+    A peak counts once the force has fallen from it by ``drop`` of it and by
+    ``drop_k_sigma`` times the filtered noise (a slip); the envelope keeps the highest
+    of them, decaying by e over ``envelope_travel`` of stage travel, and never below the
+    force's mean over ``mean_travel`` (where stick-slip is faster than the sensor shows,
+    no slip confirms a peak and the mean is the reference). The detector arms at the
+    first slip after the touch (the break-away), or after ``arm_travel``, and ignores
+    the first ``settle_travel`` after the touch. It fires when the force exceeds the
+    envelope by ``margin`` - 1 of it or ``spread_k_sigma`` times the spread of the slip
+    peaks (whichever is more), and passes the mean slip peak plus ``peak_k_sigma`` times
+    their spread (from the third slip on), plus ``offset_k_sigma`` times the noise (at
+    least ``offset``), for ``fire_hold``, while it rises at least ``rate`` times as fast as
+    the move builds force against a blocked part (stiffness x speed; 0: any rise).
+
+    The shape rule is a second opinion, off by default: with ``calm`` > 0 a force above
+    every recent slip peak whose sample-to-sample change has fallen below ``calm`` of its
+    usual (over ``calm_travel``, against ten times that), where the usual was ``visible``
+    times the noise's, for ``sustain_travel``, fires without the margin. Stopped
+    stick-slip and irregular sliding look alike to it at stiff cantilevers and fast
+    pushes (``micropush bench detectors --conditions``), so it never fires below the
+    envelope (see :class:`micropush.signals.detectors.EnvelopeDetector`)."""
 
     kind: Literal["envelope"] = "envelope"
     event: EventName = "obstacle"
-    tau_fast: PositiveTime = "0.3 ms"
-    tau_envelope: PositiveTime = "300 ms"
-    margin: Annotated[float, Field(gt=1)] = 1.12
-    offset: Annotated[Force, Field(ge=0)] = "0.2 uN"
-    floor: PositiveForce = "0.3 uN"
-    arm_after: NonNegativeTime = "30 ms"
-    refractory: NonNegativeTime = "500 ms"
-    delay: PositiveTime = "5 ms"
-    hold: NonNegativeTime = "2 ms"
-    tau_mean: PositiveTime = "50 ms"
-    calm: Annotated[float, Field(ge=0)] = 2.5
-    calm_drop: Annotated[float, Field(gt=0)] = 0.175
-    calm_above: Annotated[float, Field(gt=1)] = 1.2
-    calm_min: NonNegativeTime = "2 ms"
-    calm_until: Annotated[float, Field(ge=0)] = 8.0
-    calm_drops: Annotated[int, Field(ge=2)] = 4
-    drop_within: PositiveTime = "2 ms"
-
-    @field_validator("calm_until")
-    @classmethod
-    def _calm_window(cls, calm_until: float, info: ValidationInfo) -> float:
-        calm = info.data.get("calm")
-        if calm is not None and calm_until and calm_until <= calm:
-            raise PydanticCustomError(
-                "calm_until",
-                "must be 0 (no limit) or above calm ({until} <= {calm})",
-                {"until": calm_until, "calm": calm},
-            )
-        return calm_until
+    drop: Annotated[float, Field(gt=0, lt=1)] = 0.1
+    drop_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
+    margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.1
+    spread_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
+    peak_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    offset_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
+    offset: PositiveForce = "0.05 uN"
+    envelope_travel: Annotated[Length, Field(gt=0)] = "100 um"
+    mean_travel: Annotated[Length, Field(gt=0)] = "10 um"
+    arm_travel: Annotated[Length, Field(gt=0)] = "20 um"
+    settle_travel: Annotated[Length, Field(ge=0)] = "2 um"
+    fire_hold: NonNegativeTime = "0 ms"
+    sustain_travel: Annotated[Length, Field(ge=0)] = "0 um"
+    calm: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+    calm_travel: Annotated[Length, Field(gt=0)] = "0.3 um"
+    visible: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 4.0
+    rate: Annotated[float, Field(ge=0, lt=1)] = 0.3
+    rate_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
+    tau_rate_max: PositiveTime = "50 ms"
 
 
 class CusumDetectorSpec(SpecModel):
@@ -137,15 +174,14 @@ class CusumDetectorSpec(SpecModel):
     _slow = field_validator("tau_slow")(_slow_above_fast)
 
 
-class BreakAwayDetectorSpec(SpecModel):
-    """First drop by ``drop`` below the peak after contact: the part began to slide."""
+class BreakAwayDetectorSpec(_AdaptiveSpec):
+    """Once per contact, the first fall of the force from its peak by ``drop`` of it and
+    by ``drop_k_sigma`` times the filtered noise: the part began to slide."""
 
     kind: Literal["break_away"] = "break_away"
     event: EventName = "break_away"
-    tau_fast: PositiveTime = "0.3 ms"
-    floor: PositiveForce = "0.3 uN"
     drop: Annotated[float, Field(gt=0, lt=1)] = 0.2
-    arm_level: PositiveForce = "1 uN"
+    drop_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
 
 
 #: Any detector configuration.
@@ -172,16 +208,14 @@ DETECTOR_SPECS: dict[str, type[SpecModel]] = {
 
 def default_detectors() -> dict[str, DetectorSpec]:
     """The detectors a profile runs unless it names its own (measured by ``micropush
-    bench detectors``): contact when the filtered force passes 0.3 uN (6x the default
-    sensor noise, below the pushing paper's smallest pushing force of 0.8 uN); an
-    obstacle by the envelope of the stick-slip peaks or the stick-slip stopping; loss of
-    the object when the force stays below 0.12 uN (about the sensor noise) for 1 ms;
-    break-away at a 20 % drop from the peak after contact."""
+    bench detectors --conditions``): contact when the filtered force passes six times its
+    noise; an obstacle when the force rises past the envelope of the push's own slips;
+    loss of the object when the contact has ended for 2 um of travel; break-away at the
+    first slip of a contact. Their levels follow each tare's noise, their times each
+    move's speed and force rate."""
     return {
         "contact": LevelDetectorSpec(event="contact"),
         "obstacle": EnvelopeDetectorSpec(event="obstacle"),
-        "loss_of_object": LevelDetectorSpec(
-            event="loss_of_object", level="0.12 uN", direction="falling", hold="1 ms"
-        ),
+        "loss_of_object": LevelDetectorSpec(event="loss_of_object", direction="falling"),
         "break_away": BreakAwayDetectorSpec(),
     }

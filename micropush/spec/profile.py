@@ -100,7 +100,8 @@ class RunPolicySpec(SpecModel):
 
 class BaselineSpec(SpecModel):
     """Tracking of the sensor zero's drift between tares: the tared force is followed
-    with a ``tau`` (s) low-pass while within ``band`` (N) of the zero, and never further
+    with a ``tau`` (s) low-pass while its ``gate`` (s) low-pass is within ``band`` (N) of
+    the zero (at least four times the gate's noise at the last tare), and never further
     than ``limit`` (N) from the tare (see
     :class:`micropush.signals.baseline.BaselineTracker`)."""
 
@@ -108,6 +109,7 @@ class BaselineSpec(SpecModel):
     tau: Annotated[Time, Field(gt=0)] = "0.5 s"
     band: Annotated[Force, Field(gt=0)] = "0.15 uN"
     limit: Annotated[Force, Field(ge=0)] = "2 uN"
+    gate: Annotated[Time, Field(gt=0)] = "5 ms"
 
 
 def _whole_samples(profile: ProfileSpec, field: str, value: float) -> list[str]:

@@ -45,6 +45,7 @@ def test_members() -> None:
     assert protocol_members(ForceSensor) == {
         "sample_rate_Hz",
         "noise_rms_N",
+        "drift_N_per_sqrt_s",
         "bandwidth_Hz",
         "stiffness_N_per_m",
     }

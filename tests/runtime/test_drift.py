@@ -1,7 +1,9 @@
-"""Slow drift of the sensor zero during a long approach: tracked, it fires no contact."""
+"""Slow drift of the sensor zero during a long approach: tracked or not, it fires no
+contact; untracked, the detectors raise their levels for it."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +13,7 @@ import pytest
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.report.summary import read_events, read_signals, read_truth
 from micropush.runtime.session import run_experiment
+from micropush.signals.bank import UNTRACKED_ZERO_S
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 DRIFT = 0.05e-6  # N/sqrt(s): five times the default, 0.35 uN std over a 50 s approach
@@ -64,10 +67,17 @@ def test_tracked_zero_follows_the_offset_and_contact_is_true(runs: dict[bool, An
     assert float(np.ptp(offset)) > 0.3e-6
 
 
-def test_untracked_drift_fires_a_false_contact(runs: dict[bool, Any]) -> None:
+def test_untracked_drift_raises_the_contact_level_instead(runs: dict[bool, Any]) -> None:
+    # without tracking, the zero taken by the tare must last a whole push: the detectors
+    # add k_zero x the drift over UNTRACKED_ZERO_S to their levels, so the drift fires no
+    # false contact, and the true one comes later than with tracking
     sig, events = runs[False]
     (contact,) = [e for e in events if e["type"] == "contact"]
-    assert not np.any(sig["contact"][: contact["sample"] + 1] > 0)
+    assert np.any(sig["contact"][: contact["sample"] + 1] > 0)
     np.testing.assert_array_equal(
         sig["zero"][last_tare(events)["sample"] + 1 :], last_tare(events)["value"]
     )
+    k_zero = resolve_profile("simulated").detectors["contact"].k_zero
+    assert contact["value"] >= k_zero * DRIFT * math.sqrt(UNTRACKED_ZERO_S)
+    (tracked,) = [e for e in runs[True][1] if e["type"] == "contact"]
+    assert contact["sample"] > tracked["sample"]

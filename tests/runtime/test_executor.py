@@ -30,7 +30,6 @@ from .zero import expected_zero
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures"
 APPROACH_WAIT = FIXTURES / "approach_wait.yaml"
-PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 SITES = ["device", "host"]
 
 
@@ -168,18 +167,19 @@ def test_only_host_stops_depend_on_the_block_size(tmp_path: Path, site: str) -> 
 
 
 @pytest.fixture(scope="module")
-def push_once() -> tuple[Any, Any]:
-    return load_experiment(PUSH_ONCE), resolve_profile("simulated")
+def setup() -> tuple[Any, Any]:
+    """An experiment whose detectors are fixed thresholds, and the simulated profile."""
+    return load_experiment(APPROACH_WAIT), resolve_profile("simulated")
 
 
 def make_executor(
-    push_once: tuple[Any, Any],
+    setup: tuple[Any, Any],
     site: str = "device",
     force_limit: float = 20e-6,
     block: int = 500,
     baseline: BaselineSpec | None = None,
 ) -> tuple[Executor, SimulatedRig, MemoryRecorder, Tap]:
-    experiment, profile = push_once
+    experiment, profile = setup
     profile = with_site(profile, site)
     tap = Tap()
     rig = SimulatedRig(profile, experiment, seed=5, truth=tap)
@@ -200,15 +200,15 @@ def make_executor(
 
 
 @pytest.mark.parametrize("site", SITES)
-def test_guarded_move_to_contact(push_once: tuple[Any, Any], site: str) -> None:
-    ex, rig, rec, tap = make_executor(push_once, site)
+def test_guarded_move_to_contact(setup: tuple[Any, Any], site: str) -> None:
+    ex, rig, rec, tap = make_executor(setup, site)
     assert ex.handlers["tare"](TareAction()).event == "done"
     x, y = rig.stage.position()
     out = ex.guarded_move((x, y + 500e-6), 1e-3, {"contact"})
     assert out == Outcome("contact", "contact")
     force = rec.channel("force") - ex.tare_offset
     tare_n = round(TareAction().duration * rig.sample_rate_Hz)
-    threshold = push_once[0].detectors["contact"].threshold
+    threshold = setup[0].detectors["contact"].threshold
     k = first_at_or_above(force, threshold, start=tare_n)
     contact = rec.events[-1]
     assert contact["type"] == "contact" and contact["sample"] == k
@@ -216,36 +216,42 @@ def test_guarded_move_to_contact(push_once: tuple[Any, Any], site: str) -> None:
     # reading goes on in whole blocks after the tare's 200 samples
     assert len(force) == rig.samples and (rig.samples - tare_n) % 500 == 0
     fs = rig.sample_rate_Hz
-    decel = math.ceil(1e-3 / push_once[1].stages.y.acceleration * fs)
+    decel = math.ceil(1e-3 / setup[1].stages.y.acceleration * fs)
     if site == "device":
-        expected = k + round(push_once[1].guard.latency * fs) + decel - 1
+        expected = k + round(setup[1].guard.latency * fs) + decel - 1
     else:
         end_of_block = tare_n + ((k - tare_n) // 500 + 1) * 500
-        expected = end_of_block + round(push_once[1].guard.link_latency * fs) + decel - 1
+        expected = end_of_block + round(setup[1].guard.link_latency * fs) + decel - 1
     stop = contact["stop_sample"]
     assert stop == expected
     actual = tap.channel("stage_actual")[:, 1]
     assert actual[k + 1] > actual[k]  # the stage does not stop on the event's sample
-    lag = 1e-3 / (2 * math.pi * push_once[1].stages.y.bandwidth)
+    lag = 1e-3 / (2 * math.pi * setup[1].stages.y.bandwidth)
     assert actual[-1] - actual[stop] < lag + 0.05e-6  # after the stop, the servo's lag only
 
 
-def test_guarded_move_without_event_reaches_the_target(push_once: tuple[Any, Any]) -> None:
-    ex, rig, rec, _ = make_executor(push_once)
+def test_guarded_move_without_event_reaches_the_target(setup: tuple[Any, Any]) -> None:
+    ex, rig, rec, _ = make_executor(setup)
     ex.handlers["tare"](TareAction())
     x, y = rig.stage.position()
     out = ex.guarded_move((x, y + 50e-6), 1e-3, {"contact"})
     assert out.event == "done"
     rig.read(500)  # the carriage settles
     assert rig.stage.position()[1] == pytest.approx(y + 50e-6, abs=0.02e-6)
-    assert [e["type"] for e in rec.events] == ["tare"]
+    assert [e["type"] for e in rec.events] == ["tare", "move", "move_end"]
+    move, end = rec.events[-2:]
+    assert end["detail"] == "arrived" and end["value"] == pytest.approx(50e-6, abs=0.05e-6)
+    assert move["speed_um_per_s"] == pytest.approx(1e3)
+    # the move's record: its force rate (8 N/m x 1 mm/s along y) and what it waited for
+    assert move["value"] == pytest.approx(8.0 * 1e-3) and move["detail"] == "contact"
+    assert move["sample"] == round(TareAction().duration * rig.sample_rate_Hz)
     assert ex.stops == []
 
 
 @pytest.mark.parametrize("site", SITES)
-def test_force_limit_aborts_once_motion_stopped(push_once: tuple[Any, Any], site: str) -> None:
+def test_force_limit_aborts_once_motion_stopped(setup: tuple[Any, Any], site: str) -> None:
     limit = 2e-6
-    ex, rig, rec, tap = make_executor(push_once, site, force_limit=limit)
+    ex, rig, rec, tap = make_executor(setup, site, force_limit=limit)
     ex.handlers["tare"](TareAction())
     x, y = rig.stage.position()
     with pytest.raises(Abort) as info:
@@ -262,12 +268,12 @@ def test_force_limit_aborts_once_motion_stopped(push_once: tuple[Any, Any], site
     assert np.ptp(actual[ev["stop_sample"] + 200 :]) < 0.02e-6
 
 
-def test_force_limit_ignores_the_tracked_drift(push_once: tuple[Any, Any]) -> None:
+def test_force_limit_ignores_the_tracked_drift(setup: tuple[Any, Any]) -> None:
     # a tracker that would follow the pushing force itself (wide band, fast, 1 uN limit):
     # the detectors' zero moves, the force limit's does not
     greedy = BaselineSpec(track=True, tau="5 ms", band="100 uN", limit="1 uN")
     limit = 2e-6
-    ex, rig, rec, _ = make_executor(push_once, force_limit=limit, baseline=greedy)
+    ex, rig, rec, _ = make_executor(setup, force_limit=limit, baseline=greedy)
     ex.handlers["tare"](TareAction())
     x, y = rig.stage.position()
     with pytest.raises(Abort):
@@ -279,8 +285,8 @@ def test_force_limit_ignores_the_tracked_drift(push_once: tuple[Any, Any]) -> No
     assert 0.5e-6 < drift <= 1e-6  # the detectors' zero did follow, up to its limit
 
 
-def test_travel_target_outside_the_box_aborts_before_moving(push_once: tuple[Any, Any]) -> None:
-    ex, rig, rec, _ = make_executor(push_once)
+def test_travel_target_outside_the_box_aborts_before_moving(setup: tuple[Any, Any]) -> None:
+    ex, rig, rec, _ = make_executor(setup)
     before = rig.stage.position()
     with pytest.raises(Abort) as info:
         ex.guarded_move((0.0, 6e-3), 1e-3, set())
@@ -290,10 +296,10 @@ def test_travel_target_outside_the_box_aborts_before_moving(push_once: tuple[Any
     assert rec.blocks == []
 
 
-def test_a_threshold_detector_is_built_from_its_spec(push_once: tuple[Any, Any]) -> None:
-    spec = push_once[0].detectors["contact"]
+def test_a_threshold_detector_is_built_from_its_spec(setup: tuple[Any, Any]) -> None:
+    spec = setup[0].detectors["contact"]
     assert isinstance(spec, ThresholdDetectorSpec)
-    ex, _, _, _ = make_executor(push_once, "host")
+    ex, _, _, _ = make_executor(setup, "host")
     assert ex.bank is not None
     det = ex.bank.detectors[0]
     assert (det.name, det.event, det.threshold) == ("contact", "contact", spec.threshold)

@@ -110,3 +110,32 @@ def test_faults_and_stop_mask() -> None:
         "force_limit",
         "fault",
     ]
+
+
+def test_after_a_tare_the_filters_start_at_the_zero() -> None:
+    # a tare is taken at rest: the first sample after it is filtered like every other,
+    # so one sample that the filter takes to 0.9 of the touch level is no contact (taken
+    # raw, it would be 0.9 / a times the level)
+    from micropush.signals.context import SensorFacts
+
+    facts = SensorFacts(RATE_HZ, 0.05 * UN, 2000.0, 8.0, 0.01 * UN)
+    bank = DetectorBank(
+        list(build_detectors(default_detectors(), RATE_HZ).values()),
+        RATE_HZ,
+        force_limit=20 * UN,
+        fault_stall=10e-3,
+        sensor=facts,
+    )
+    bank.tare(0.0, 0.05 * UN)
+    bank.new_move(1.6e-3, 0.2e-3)
+    contact = next(d for d in bank.detectors if d.event == "contact")
+    a, level = contact.params[0], contact.params[1]
+    assert a < 0.9  # so that the raw sample would be above the level
+    t = np.arange(1, 101) / RATE_HZ
+    f = np.zeros(100)
+    f[0] = 0.9 * level / a
+    rows, _ = bank.scan(t, f)
+    assert [bank.detectors[int(r[1])].event for r in rows] == []
+    # and a force that stays there is a contact within a few filter time constants
+    rows, _ = bank.scan(t + 0.01, np.full(100, 2 * level))
+    assert [bank.detectors[int(r[1])].event for r in rows][:1] == ["contact"]

@@ -14,12 +14,15 @@ RATE_HZ = 10_000.0
 UN = 1e-6
 
 
-def reference(x: np.ndarray, tau: float, band: float) -> np.ndarray:
-    """The tracker re-implemented in plain Python."""
+def reference(x: np.ndarray, tau: float, band: float, gate: float = 5e-3) -> np.ndarray:
+    """The tracker re-implemented in plain Python: the zero follows the force while its
+    short low-pass (the gate) is within the band of the zero."""
     a = 1.0 - math.exp(-1.0 / (RATE_HZ * tau))
-    b, out = 0.0, np.empty(len(x))
+    a_gate = 1.0 - math.exp(-1.0 / (RATE_HZ * gate))
+    b, g, out = 0.0, 0.0, np.empty(len(x))
     for i, v in enumerate(x.tolist()):
-        if abs(v - b) < band:
+        g += a_gate * (v - g)
+        if abs(g - b) < band:
             b += a * (v - b)
         out[i] = b
     return out
@@ -61,7 +64,18 @@ def test_a_contact_force_freezes_the_zero() -> None:
     before = tracker.value
     push = 2 * UN + 0.05 * UN * np.random.default_rng(5).standard_normal(10_000)
     during = tracker.process(push)
-    np.testing.assert_array_equal(during, before)
+    # only while the gate's 5 ms low-pass climbs to the band (a few samples) does the
+    # zero follow, by a trace of the push; then it holds
+    assert float(np.max(np.abs(during - before))) < 1e-3 * 2 * UN
+    np.testing.assert_array_equal(during[20:], during[20])
+
+
+def test_noise_inside_the_gate_is_tracked_through() -> None:
+    # noise far above the band on single samples, its gate average inside it: tracked
+    rng = np.random.default_rng(6)
+    x = 0.1 * UN + 0.3 * UN * rng.standard_normal(100_000)
+    zero = BaselineTracker(RATE_HZ, band=0.15 * UN).process(x)
+    assert float(zero[-1]) == pytest.approx(0.1 * UN, abs=0.03 * UN)
 
 
 def test_non_finite_samples_leave_the_zero_alone() -> None:

@@ -86,7 +86,9 @@ def test_profile_defaults() -> None:
     assert (p.stages.x.readout, p.stages.y.readout) == ("steps", "sensor")
     assert p.stages.y.bandwidth == 100.0 and p.stages.y.acceleration == 1.0
     assert p.detectors["contact"].kind == "level"
-    assert p.detectors["contact"].level == pytest.approx(0.3e-6)
+    assert p.detectors["contact"].k_sigma == 6.0
+    assert p.detectors["contact"].floor == pytest.approx(0.1e-6)
+    assert p.detectors["contact"].hold_travel == pytest.approx(1.5e-6)
     assert p.detectors["obstacle"].kind == "envelope"
     assert p.detectors["loss_of_object"].direction == "falling"
     assert p.guard.site == "device" and p.guard.latency == pytest.approx(1e-4)

@@ -104,7 +104,8 @@ def run_block(
             zero, n_ev = bank_sample(
                 f, (g + 1) * dt, zs, zp, codes, params, states, sig, xs, ts, ev_out, n_ev, k
             )
-            if ctl[CTL_FIRED_SAMPLE] < 0.0:
+            # a move that has ended (arrived, stopped) is not ended by a later event
+            if ctl[CTL_FIRED_SAMPLE] < 0.0 and (ctl[CTL_ENDED] == 0.0 or g <= ctl[CTL_END_SAMPLE]):
                 for r in range(first, n_ev):
                     if stops[int(ev_out[r, 1])]:
                         ctl[CTL_FIRED_SAMPLE] = g

@@ -48,6 +48,7 @@ from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
+from micropush.signals.context import SensorFacts
 from micropush.signals.events import Event
 
 __all__ = ["SimulatedRig", "TruthSink"]
@@ -129,6 +130,10 @@ class SimForceSensor(_SimDevice):
     def stiffness_N_per_m(self) -> float:
         return float(self._rig.profile.pusher.stiffness)
 
+    @property
+    def drift_N_per_sqrt_s(self) -> float:
+        return float(self._rig.profile.sensor.offset_drift)
+
 
 class SimCamera(_SimDevice):
     """The top-view camera."""
@@ -161,6 +166,7 @@ class SimGuard(_SimDevice):
                 force_limit=force_limit_N,
                 fault_stall=fault_stall_s,
                 baseline=baseline,
+                sensor=SensorFacts.of(self._rig.force),
             )
         )
 
@@ -402,7 +408,8 @@ class SimulatedRig(RigBase):
         duration = self.xy.move(target_xy, speed_m_per_s)
         if self._bank is not None:
             stiffness = float(self.profile.pusher.stiffness)
-            self._bank.new_move(force_rate(start, target_xy, self.xy.speed_m_per_s, stiffness))
+            speed = self.xy.speed_m_per_s
+            self._bank.new_move(force_rate(start, target_xy, speed, stiffness), speed)
             self._stops = self._bank.stops(until or ())
         self._ctl[CTL_FIRED_SAMPLE] = -1.0
         self._ctl[CTL_ENDED] = 0.0
