@@ -1,280 +1,225 @@
-"""``micropush bench detectors``: event detectors measured on labelled simulated traces.
+"""``micropush bench detectors``: event detectors measured on labelled runs of the runtime.
 
-Traces come from the simulated rig pushing the default block: an approach at 0.2 mm/s
-(contact), a push (stick-slip, break-away) and either a movable reference part ahead
-(obstacle) or a sideways move until the tip slides off the corner (loss of the object),
-over seeds and with the friction scaled x0.5 ... x2.5. Ground truth comes from the
-simulator's contact state, never from a detector. Every detector set runs with one
-unchanged setting over all of it, on the force as the runtime's detectors see it (less
-the tare and the tracked drift of the zero). A long approach through free air adds
-time on which any contact event is a false alarm.
+The traces are real runs (:mod:`micropush.bench.traces`): the runtime pushes the block
+on the simulated profile with its force limit in force, and the simulator's truth labels
+them. Every detector set runs with one unchanged setting over all of it:
+
+``micropush``
+    the profile's own detectors, replayed through a detector bank with the run's marks
+    (each tare's offset and noise, each move's force rate), exactly as the runtime ran
+    them;
+``paper_ratio``, ``fixed_threshold``, ``cusum``, ``page_hinkley``
+    baselines over the force as the runtime's detectors saw it (less its zero): the
+    pushing paper's fast/slow ratio, fixed levels, Page's CUSUM, and river's
+    Page-Hinkley test (when river is installed; see :mod:`micropush.bench.baselines`).
+
+Each event is scored while a runtime would wait for it: contact from the push's start to
+0.1 s after the true touch (and over the whole free-air run), the obstacle during the
+straight push after the touch, break-away and loss of the object from the touch to the
+end of the run. A detection within 2 ms before and 0.1 s after a true event is a hit
+(for a loss: from when it became due); every other detection is a false alarm.
 
 The physical bound of an event is how long after the true event the noise-free force
 first passes the highest level the same pushing reaches without it: the 99.99th
 percentile of the sensor noise for contact, of the pushing force (stick-slip and
-break-away peaks) at the same friction level for an obstacle. No detector that
-compares the force with a level can be faster at that false-alarm rate. A detector
-that reads the force's shape is not bound by it: where a part meets the obstacle with
-one corner it turns against it on a nearly constant force, below the stick-slip peaks,
-for 10-20 ms before it is blocked, and the stick-slip stopping shows the obstacle
-before any level is passed. ``bound_armed_ms`` leaves out the first 30 ms after
-contact (the break-away peak), for a detector armed only then.
+break-away peaks) at the same operating point for an obstacle. No detector that compares
+the force with a level can be faster at that false-alarm rate; a detector that reads the
+force's shape is not bound by it. The local obstacle bound (``obstacle_local``) starts
+from the highest force of the last 20 µm of the same push instead: no detector that
+compares the force with the push's own recent peaks can fire sooner, with no noise and
+no margin at all.
 
 A loss of the object is due from the moment the true force has fallen below the sensor
-noise for good (where the tip unloads gradually before it leaves the part, the sensor
-cannot tell the last micro-newtons of contact from none), and at the latest when the
-contact ends; a negative delay is a detection in that interval. A touch again whose
-force stays below the noise is part of the same loss.
+noise for good, and at the latest when the contact ends; a negative delay is a detection
+in that interval.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.stats import chi2
 
-from micropush.bench.truth import TruthedBlock, TruthTap, drive
-from micropush.hardware.sim.rig import SimulatedRig
-from micropush.signals.baseline import BaselineTracker
-from micropush.signals.build import detector_from_spec
-from micropush.signals.detectors import CusumDetector, Detector, LevelDetector, RatioDetector
+from micropush.bench.traces import CONDITIONS, Condition, RunTrace, traces_for
+from micropush.errors import ConfigError, Issue
+from micropush.signals.build import guard_bank
+from micropush.signals.context import SensorFacts
+from micropush.signals.detectors import CusumDetector, LevelDetector, RatioDetector
 from micropush.signals.events import SIGNAL_EVENTS
+from micropush.signals.replay import replay
 
-FRICTION_SCALES = (0.5, 1.0, 1.5, 2.0, 2.5)
-SPEED = 0.2e-3
+__all__ = [
+    "EVENTS",
+    "SCORING_SEED",
+    "TARGETS",
+    "TUNING_SEEDS",
+    "BankSet",
+    "OfflineSet",
+    "Score",
+    "bench_detectors",
+    "detector_sets",
+    "false_alarm_upper95",
+    "format_report",
+    "physical_bounds",
+    "score",
+    "window",
+]
+
+#: Seeds the shipped settings were chosen on; the bench scores from SCORING_SEED on.
+TUNING_SEEDS = (0, 19)
+SCORING_SEED = 1000
+PAPER, BEST = "paper_ratio", "micropush"
 EVENTS = SIGNAL_EVENTS
-LOSS_HOLD_S = 3e-3  # a separation shorter than this is part of a slip, not a loss
-ARMED_AFTER_S = 30e-3  # the obstacle envelope detector's default arming time
+BEFORE_S = 2e-3
+#: The stretch of push whose highest force the local obstacle bound starts from, m.
+LOCAL_TRAVEL = 20e-6
+WITHIN_S = 0.1
+
+#: What micropush's detectors must reach in every condition of the grid: detection rate
+#: and false alarms per armed minute.
+TARGETS: dict[str, tuple[float, float]] = {
+    "contact": (0.995, 0.1),
+    "obstacle": (0.995, 0.1),
+    "loss_of_object": (0.99, 0.2),
+    "break_away": (0.99, 0.2),
+}
 
 
-@dataclass
-class Trace:
-    """One labelled run: measured (tared) and true force, truth events and phases."""
-
-    t: np.ndarray
-    force: np.ndarray
-    force_true: np.ndarray
-    truth: dict[str, list[float]]
-    approach: tuple[float, float]
-    pushing: tuple[float, float]
-    scale: float
-    obstacle_scene: bool
-    loss_from: list[float] = field(default_factory=list)
-    straight_end: float = math.inf
+def window(trace: RunTrace, event: str) -> tuple[float, float] | None:
+    """When a runtime would wait for ``event`` in this trace (s), or None; a run that a
+    safety event ended waits no more after it."""
+    span = _window(trace, event)
+    if span is None or trace.ended is None:
+        return span
+    return (span[0], min(span[1], trace.ended)) if trace.ended > span[0] else None
 
 
-def _scene(experiment: Any, scale: float, gap: float | None, seed: int) -> Any:
-    e = experiment.model_copy(deep=True)
-    fr = e.scene.friction
-    fr.kinetic *= scale
-    e.scene.objects = []
-    if gap is not None:
-        ref = {
-            "kind": "part",
-            "name": "reference",
-            "shape": {"regular": {"sides": 6, "side": "530 um"}},
-            "pose": {"x": "0 um", "y": f"{(250 + gap * 1e6 + 458.99)} um", "theta": "0 deg"},
-            "weight": "6.3 uN",
-            "supports": {"model": "asperities", "count": 12, "seed": 11 + seed},
-            "friction": {"kinetic": 0.35 * scale, "adhesion": "33 uN"},
-        }
-        from micropush.spec.scene import PartSpec
-
-        e.scene.objects = [PartSpec.model_validate(ref)]
-    return e
+def _window(trace: RunTrace, event: str) -> tuple[float, float] | None:
+    if trace.scene == "free_air":
+        if event != "contact" or "leg_0" not in trace.windows:
+            return None
+        return (trace.window_times("leg_0")[0], float(trace.t[-1]))
+    push = trace.windows.get("push")
+    if push is None:
+        return None
+    start, end = trace.window_times("push")
+    touch = trace.truth["contact"][0] if trace.truth["contact"] else None
+    if event == "contact":
+        return (start, (touch + WITHIN_S) if touch is not None else end)
+    if touch is None:
+        return None
+    if event == "obstacle":
+        return (touch, end)
+    return (touch, float(trace.t[-1]))
 
 
-def _collect(
-    rig: SimulatedRig,
-    tap: TruthTap,
-    status: Any,
-    until: Callable[[Any], bool],
-    block: int = 500,
-) -> list[Any]:
-    return drive(rig, tap, status, block, until)
+class BankSet:
+    """The profile's own detectors, replayed with each run's marks."""
+
+    def __init__(self, detectors: dict[str, Any], profile: Any) -> None:
+        self.detectors = detectors
+        self.profile = profile
+        self.events = sorted({spec.event for spec in detectors.values()})
+        self._cache: dict[int, list[Any]] = {}
+
+    def found(self, trace: RunTrace, event: str, lo: float, hi: float) -> list[float]:
+        key = id(trace)
+        if key not in self._cache:
+            bank = guard_bank(
+                self.detectors,
+                float(self.profile.sample_rate),
+                force_limit=trace.force_limit,
+                fault_stall=self.profile.runtime.fault_stall,
+                baseline=self.profile.baseline,
+                sensor=trace.facts,
+            )
+            self._cache[key] = replay(bank, trace.t, trace.force, trace.marks)[0]
+        return [e.t for e in self._cache[key] if e.type == event and lo <= e.t <= hi]
 
 
-def _zeroed(force: np.ndarray, tare: float, profile: Any) -> np.ndarray:
-    """The force as the runtime's detectors see it: less the tare and the tracked drift."""
-    tared = force - tare
-    spec = profile.baseline
-    if not spec.track:
-        return tared
-    return tared - BaselineTracker(
-        float(profile.sample_rate), tau=spec.tau, band=spec.band, limit=spec.limit
-    ).process(tared)
+class OfflineSet:
+    """Baseline detectors, one factory per event, run afresh over each window."""
+
+    def __init__(self, factories: dict[str, Callable[[], Any]]) -> None:
+        self.factories = factories
+        self.events = list(factories)
+
+    def found(self, trace: RunTrace, event: str, lo: float, hi: float) -> list[float]:
+        sel = (trace.t >= lo) & (trace.t <= hi)
+        return [e.t for e in self.factories[event]().detect(trace.t[sel], trace.zeroed[sel])]
 
 
-def _signals(blocks: list[Any], tare: float, profile: Any) -> tuple[np.ndarray, ...]:
-    """Time (s), force as the detectors see it (N) and true force (N) of the blocks."""
-    t = np.concatenate([b.t for b in blocks])
-    f = _zeroed(np.concatenate([b.force for b in blocks]), tare, profile)
-    return t, f, np.concatenate([b.force_true for b in blocks])
+def detector_sets(profile: Any) -> dict[str, Any]:
+    """Each named set with one fixed setting. ``micropush`` is the profile's own."""
+    from micropush.bench.baselines import page_hinkley_set
 
-
-def make_free_air(experiment: Any, profile: Any, seed: int, seconds: float) -> Trace:
-    """A long move through free air (at most 2 um/s, from 2 mm short of the part away
-    from it): every contact event on it is a false alarm, with the offset drifting."""
-    tap = TruthTap()
-    rig = SimulatedRig(profile, _scene(experiment, 1.0, None, seed), seed, truth=tap)
-    with rig:
-        _collect(rig, tap, rig.stage.move((0.0, -2e-3), 1e-3), lambda b: False, block=5000)
-        tare = float(np.mean(rig.read(200).force))
-        speed = min(2e-6, 2.5e-3 / seconds)  # at most 2.5 mm further out, inside the travel
-        rig.stage.move((0.0, -2e-3 - speed * seconds), speed)
-        n = round(seconds * rig.sample_rate_Hz)
-        blocks = []
-        for k in range(0, n, 50_000):
-            blocks.append(TruthedBlock(rig.read(min(50_000, n - k)), tap.rows))
-    t, f, ft = _signals(blocks, tare, profile)
-    truth: dict[str, list[float]] = {e: [] for e in EVENTS}
-    end = float(t[-1])
-    return Trace(t, f, ft, truth, (float(t[0]), end), (end, end), 1.0, False)
-
-
-def make_trace(experiment: Any, profile: Any, seed: int, scale: float, obstacle: bool) -> Trace:
-    """Simulate one labelled trace (see the module docstring)."""
-    rng = np.random.default_rng(seed + 1000)
-    gap = float(rng.uniform(60e-6, 160e-6)) if obstacle else None
-    tap = TruthTap()
-    rig = SimulatedRig(profile, _scene(experiment, scale, gap, seed), seed, truth=tap)
-    y0 = -250e-6 - 50e-6
-    blocks = []
-    straight_end = math.inf
-    state = {"touched": None, "met": None}
-
-    def watch(b: Any) -> bool:
-        if state["touched"] is None and np.any(b.contact > 0):
-            state["touched"] = float(b.t[np.argmax(b.contact > 0)])
-        if obstacle and state["met"] is None and np.any(b.obstacle > 0):
-            state["met"] = float(b.t[np.argmax(b.obstacle > 0)])
-        if obstacle and state["met"] is not None:
-            return bool(b.t[-1] > state["met"] + 0.06)
-        return False
-
-    with rig:
-        _collect(rig, tap, rig.stage.move((0.0, y0), 1e-3), lambda b: False)
-        tare = float(np.mean(rig.read(200).force))
-        if obstacle:
-            status = rig.stage.move((0.0, y0 + 50e-6 + 1.2e-3), SPEED)
-            blocks += _collect(rig, tap, status, watch)
-        else:
-            status = rig.stage.move((0.0, y0 + 50e-6 + 250e-6), SPEED)
-            blocks += _collect(rig, tap, status, watch)
-            straight_end = (status.stop_sample + 1) / rig.sample_rate_Hz  # the move ended
-            x, y = rig.stage.position()
-            status = rig.stage.move((x + 320e-6, y), SPEED)
-            blocks += _collect(rig, tap, status, lambda b: False)
-            blocks.append(TruthedBlock(rig.read(1000), tap.rows))
-    t, f, ft = _signals(blocks, tare, profile)
-    contact = np.concatenate([b.contact for b in blocks]) > 0
-    slipping = np.concatenate([b.slipping for b in blocks]) > 0
-    truth: dict[str, list[float]] = {e: [] for e in EVENTS}
-    if not np.any(contact):
-        raise RuntimeError("the approach did not touch the part")
-    k0 = int(np.argmax(contact))
-    truth["contact"].append(float(t[k0]))
-    after = np.flatnonzero(slipping[k0:])
-    if len(after):
-        truth["break_away"].append(float(t[k0 + after[0]]))
-    if obstacle and state["met"] is not None:
-        truth["obstacle"].append(state["met"])
-    hold = round(LOSS_HOLD_S * rig.sample_rate_Hz)
-    if not obstacle:
-        # every separation of the tip from the part that lasts (not the sub-millisecond
-        # separations within a slip)
-        off = np.flatnonzero(~contact[k0:])
-        for k in off:
-            i = k0 + int(k)
-            if contact[i - 1] and not np.any(contact[i : i + hold]):
-                truth["loss_of_object"].append(float(t[i]))
-    # Where the tip unloads gradually before it leaves, the sensor cannot tell contact
-    # from none once the true force is below the noise: from then on a loss is due.
-    noise = float(np.max(np.abs(f[t < t[k0] - 0.005]))) if k0 > 100 else 0.0
-    loss_from: list[float] = []
-    losses: list[float] = []
-    for tl in truth["loss_of_object"]:
-        k = int(np.searchsorted(t, tl))
-        above = np.flatnonzero(ft[k0:k] >= noise)
-        due = float(t[k0 + above[-1] + 1]) if len(above) else tl
-        if losses and due <= losses[-1]:
-            continue  # a touch again below the noise since the last loss: the same loss
-        losses.append(tl)
-        loss_from.append(due)
-    truth["loss_of_object"] = losses
-    end = t[-1]
-    return Trace(
-        t,
-        f,
-        ft,
-        truth,
-        (float(t[0]), float(t[k0])),
-        (float(t[k0]), float(end)),
-        scale,
-        obstacle,
-        loss_from,
-        straight_end,
-    )
-
-
-# -------------------------------------------------------------------- detector sets
-
-
-def detector_sets(profile: Any) -> dict[str, dict[str, Callable[[], Detector]]]:
-    """Each named set: a factory per event type, with one fixed setting. ``micropush`` is
-    the profile's own detectors; the others are the baselines it is measured against."""
     fs = float(profile.sample_rate)
-
-    def own(name: str, spec: Any) -> Callable[[], Detector]:
-        return lambda: detector_from_spec(name, spec, fs)
-
-    return {
-        "paper_ratio": {
-            "contact": lambda: RatioDetector(
-                "paper", "contact", fs, ratio=2.0, floor=0.3e-6, arm_after=0.0
-            ),
-            "obstacle": lambda: RatioDetector(
-                "paper", "obstacle", fs, ratio=2.0, floor=0.3e-6, arm_after=0.15
-            ),
-            "loss_of_object": lambda: RatioDetector(
-                "paper",
-                "loss_of_object",
-                fs,
-                ratio=4.0,
-                floor=0.3e-6,
-                direction="falling",
-                arm_after=0.15,
-            ),
-        },
-        "fixed_threshold": {
-            "contact": lambda: LevelDetector("fixed", "contact", fs, level=0.5e-6),
-            "obstacle": lambda: LevelDetector("fixed", "obstacle", fs, level=10e-6),
-            "loss_of_object": lambda: LevelDetector(
-                "fixed", "loss_of_object", fs, level=0.2e-6, direction="falling", hold=2e-3
-            ),
-        },
-        "cusum": {
-            "obstacle": lambda: CusumDetector("cusum", "obstacle", fs, arm_after=0.15),
-            "loss_of_object": lambda: CusumDetector(
-                "cusum",
-                "loss_of_object",
-                fs,
-                drift=0.7,
-                limit=5.0,
-                direction="falling",
-                arm_after=0.15,
-            ),
-        },
-        "micropush": {spec.event: own(name, spec) for name, spec in profile.detectors.items()},
+    sets: dict[str, Any] = {
+        "paper_ratio": OfflineSet(
+            {
+                "contact": lambda: RatioDetector(
+                    "paper", "contact", fs, ratio=2.0, floor=0.3e-6, arm_after=0.0
+                ),
+                "obstacle": lambda: RatioDetector(
+                    "paper", "obstacle", fs, ratio=2.0, floor=0.3e-6, arm_after=0.15
+                ),
+                "loss_of_object": lambda: RatioDetector(
+                    "paper",
+                    "loss_of_object",
+                    fs,
+                    ratio=4.0,
+                    floor=0.3e-6,
+                    direction="falling",
+                    arm_after=0.15,
+                ),
+            }
+        ),
+        "fixed_threshold": OfflineSet(
+            {
+                "contact": lambda: LevelDetector(
+                    "fixed", "contact", fs, k_sigma=0.0, floor=0.5e-6, hold_travel=0.0
+                ),
+                "obstacle": lambda: LevelDetector(
+                    "fixed", "obstacle", fs, k_sigma=0.0, floor=10e-6, hold_travel=0.0
+                ),
+                "loss_of_object": lambda: LevelDetector(
+                    "fixed",
+                    "loss_of_object",
+                    fs,
+                    k_sigma=0.0,
+                    floor=0.4e-6,
+                    direction="falling",
+                    hold=2e-3,
+                    hold_travel=0.0,
+                ),
+            }
+        ),
+        "cusum": OfflineSet(
+            {
+                "obstacle": lambda: CusumDetector("cusum", "obstacle", fs, arm_after=0.15),
+                "loss_of_object": lambda: CusumDetector(
+                    "cusum",
+                    "loss_of_object",
+                    fs,
+                    drift=0.7,
+                    limit=5.0,
+                    direction="falling",
+                    arm_after=0.15,
+                ),
+            }
+        ),
     }
-
-
-# -------------------------------------------------------------------- scoring
+    ph = page_hinkley_set(fs)
+    if ph is not None:
+        sets["page_hinkley"] = OfflineSet(ph)
+    sets["micropush"] = BankSet(dict(profile.detectors), profile)
+    return sets
 
 
 @dataclass
@@ -284,189 +229,272 @@ class Score:
     truths: int = 0
     hits: int = 0
     false_alarms: int = 0
+    minutes: float = 0.0
     delays_ms: list[float] = field(default_factory=list)
 
-    def figures(self, minutes: float) -> dict[str, float]:
+    def figures(self) -> dict[str, float]:
         d = np.array(self.delays_ms) if self.delays_ms else np.array([math.nan])
         return {
             "detection_rate": self.hits / self.truths if self.truths else math.nan,
-            "false_alarms_per_min": self.false_alarms / minutes if minutes else math.nan,
+            "false_alarms_per_min": self.false_alarms / self.minutes if self.minutes else math.nan,
             "delay_ms_median": float(np.median(d)),
             "delay_ms_p95": float(np.percentile(d, 95)),
         }
 
-
-def _window(trace: Trace, event: str) -> tuple[float, float]:
-    """When a detector for ``event`` is armed, as the runtime arms it for a move."""
-    if event == "contact":
-        return trace.t[0], trace.approach[1] + 0.1
-    if event == "obstacle":
-        # the straight push; the sideways move that ends a free trace is another move
-        return trace.pushing[0], min(trace.pushing[1], trace.straight_end)
-    return trace.pushing
+    def counts(self) -> dict[str, float]:
+        return {
+            "truths": self.truths,
+            "hits": self.hits,
+            "false_alarms": self.false_alarms,
+            "armed_minutes": self.minutes,
+        }
 
 
-def score_trace(
-    trace: Trace, event: str, det: Detector, score: Score, before: float = 2e-3, within: float = 0.1
-) -> None:
-    """Run ``det`` over the trace's window for ``event`` and count hits, misses, alarms."""
-    lo, hi = _window(trace, event)
-    sel = (trace.t >= lo) & (trace.t <= hi)
-    if event != "contact":
-        # armed at contact, like the runtime's guarded push
-        sel &= trace.t >= trace.pushing[0]
-    found = [e.t for e in det.detect(trace.t[sel], trace.force[sel])]
-    truths = trace.truth[event]
-    earliest = trace.loss_from if event == "loss_of_object" else truths
-    score.truths += len(truths)
-    used = set()
-    for tt, te in zip(truths, earliest, strict=True):
-        lo = min(tt - before, te)
-        match = next(
-            (i for i, td in enumerate(found) if i not in used and lo <= td <= tt + within), None
-        )
-        if match is not None:
-            used.add(match)
-            score.hits += 1
-            score.delays_ms.append((found[match] - tt) * 1e3)
-    score.false_alarms += len(found) - len(used)
+def score(traces: Iterable[RunTrace], detectors: Any, event: str) -> Score:
+    """Hits, misses, false alarms and delays of one set on one event over the traces.
 
-
-def physical_bounds(traces: list[Trace], after_contact: float = 0.0) -> dict[str, list[float]]:
-    """Per-event bounds (ms) from the noise-free force (see the module docstring).
-
-    With ``after_contact`` (s) the pushing levels are taken only from that long after
-    contact on: the bound for a detector that is armed only then (it never has to
-    rise above the break-away peak).
+    Detections are taken in order, each a hit of every true event whose interval holds
+    it (the delay counted from the earliest), or a false alarm. The first hit ends the
+    trace's scoring, as it would end the move that waits for the event: what comes
+    after it no runtime would see.
     """
-    out: dict[str, list[float]] = {"contact": [], "obstacle": []}
-    noise = np.concatenate([tr.force[tr.t < tr.approach[1] - 0.005] for tr in traces])
-    level_c = float(np.percentile(np.abs(noise), 99.99))
-    free: dict[float, list[np.ndarray]] = {}
-    for tr in traces:
-        if not tr.obstacle_scene and tr.pushing[1] > tr.pushing[0]:
-            lo, hi = tr.pushing
-            lo += after_contact
-            free.setdefault(tr.scale, []).append(tr.force_true[(tr.t >= lo) & (tr.t <= hi)])
-    level_o = {s: float(np.percentile(np.concatenate(v), 99.99)) for s, v in free.items()}
+    s = Score()
+    for trace in traces:
+        win = window(trace, event)
+        if win is None:
+            continue
+        lo, hi = win
+        found = sorted(detectors.found(trace, event, lo, hi))
+        truths = [tt for tt in trace.truth[event] if lo - BEFORE_S <= tt <= hi]
+        due = trace.loss_from if event == "loss_of_object" else trace.truth[event]
+        due = [e for tt, e in zip(trace.truth[event], due, strict=True) if tt in truths]
+        spans = [
+            (min(tt - BEFORE_S, te), tt + WITHIN_S, tt) for tt, te in zip(truths, due, strict=True)
+        ]
+        end = hi
+        pending = list(spans)
+        unclear = trace.ignore.get(event, [])
+        for td in found:
+            pending = [sp for sp in pending if sp[1] >= td]
+            hit = next((sp for sp in pending if sp[0] <= td <= sp[1]), None)
+            if hit is None:
+                if not any(lo_ <= td <= hi_ for lo_, hi_ in unclear):
+                    s.false_alarms += 1
+                continue
+            # every pending true event the detection is within reach of is answered by
+            # it: the move ends once; the delay is the earliest's
+            s.hits += sum(1 for sp in pending if sp[0] <= td <= sp[1])
+            s.delays_ms.append((td - hit[2]) * 1e3)
+            end = td
+            break
+        s.truths += sum(1 for sp in spans if sp[0] <= end)
+        s.minutes += max(0.0, end - lo) / 60.0
+    return s
+
+
+def physical_bounds(traces: Sequence[RunTrace]) -> dict[str, list[float]]:
+    """Per-event bounds (ms) from the noise-free force (see the module docstring)."""
+    out: dict[str, list[float]] = {"contact": [], "obstacle": [], "obstacle_local": []}
+    quiet = [tr.zeroed[: tr.windows["push"][0]] for tr in traces if "push" in tr.windows]
+    if not quiet:
+        return out
+    level_c = float(np.percentile(np.abs(np.concatenate(quiet)), 99.99))
+    free = [
+        tr.force_true[(tr.t >= tr.truth["contact"][0]) & (tr.t <= tr.window_times("push")[1])]
+        for tr in traces
+        if tr.scene == "free" and tr.truth["contact"] and "push" in tr.windows
+    ]
+    level_o = float(np.percentile(np.concatenate(free), 99.99)) if free else math.inf
     for tr in traces:
         for tc in tr.truth["contact"]:
             k = np.flatnonzero((tr.t >= tc) & (tr.force_true >= level_c))
             if len(k):
                 out["contact"].append((tr.t[k[0]] - tc) * 1e3)
         for to in tr.truth["obstacle"]:
-            k = np.flatnonzero((tr.t >= to) & (tr.force_true >= level_o[tr.scale]))
+            k = np.flatnonzero((tr.t >= to) & (tr.force_true >= level_o))
             if len(k):
                 out["obstacle"].append((tr.t[k[0]] - to) * 1e3)
+            local = _local_bound(tr, to)
+            if local is not None:
+                out["obstacle_local"].append(local)
     return out
 
 
-def _per_sample_rate(factory: Callable[[], Detector], n: int = 20_000) -> float:
-    """Samples per second when the host hands the detector one sample per call."""
-    t = np.arange(n) * 1e-4
-    x = 2e-6 + 0.5e-6 * np.random.default_rng(1).standard_normal(n)
-    det = factory()
-    t0 = time.perf_counter()
-    for i in range(n):
-        det.process(t[i : i + 1], x[i : i + 1])
-    return n / (time.perf_counter() - t0)
+def _local_bound(tr: RunTrace, to: float) -> float | None:
+    """How long after ``to`` (ms) the noise-free force first exceeds the highest force of
+    the LOCAL_TRAVEL of the same push before it; None if it never does before the run
+    ends."""
+    i0 = int(np.searchsorted(tr.t, to))
+    if i0 >= len(tr.t):
+        return None
+    before = (tr.travel >= tr.travel[i0] - LOCAL_TRAVEL) & (tr.t < to)
+    if not np.any(before):
+        return None
+    peak = float(np.max(tr.force_true[before]))
+    k = np.flatnonzero(tr.force_true[i0:] > peak)
+    return float(tr.t[i0 + k[0]] - to) * 1e3 if len(k) else None
 
 
-def _throughput(
-    factory: Callable[[], Detector], n: int = 1_000_000, block: int = 500
-) -> tuple[float, float]:
+def _throughput(profile: Any, n: int = 1_000_000, block: int = 500) -> dict[str, float]:
+    """Samples per second of the profile's whole detector bank: over one array, in
+    500-sample blocks, and one sample per call."""
+    fs = float(profile.sample_rate)
+
+    def bank() -> Any:
+        b = guard_bank(
+            dict(profile.detectors),
+            fs,
+            force_limit=20e-6,
+            fault_stall=profile.runtime.fault_stall,
+            baseline=profile.baseline,
+            sensor=SensorFacts.of_profile(profile),
+        )
+        b.tare(0.0, 0.05e-6)
+        b.new_move(1.6e-3, 0.2e-3)
+        return b
+
     rng = np.random.default_rng(0)
-    t = np.arange(n) * 1e-4
+    t = np.arange(n) * (1 / fs)
     x = 2e-6 + 0.5e-6 * rng.standard_normal(n)
-    det = factory()
-    det.detect(t[:1000], x[:1000])
-    det.reset()
+    bank().scan(t[:1000], x[:1000])
+    b = bank()
     t0 = time.perf_counter()
-    det.detect(t, x)
-    batch = n / (time.perf_counter() - t0)
-    det.reset()
+    b.scan(t, x)
+    whole = n / (time.perf_counter() - t0)
+    b = bank()
     t0 = time.perf_counter()
     for s in range(0, n, block):
-        det.process(t[s : s + block], x[s : s + block])
-    stream = n / (time.perf_counter() - t0)
-    return batch, stream
+        b.scan(t[s : s + block], x[s : s + block])
+    blocks = n / (time.perf_counter() - t0)
+    b = bank()
+    m = 20_000
+    t0 = time.perf_counter()
+    for i in range(m):
+        b.scan(t[i : i + 1], x[i : i + 1])
+    single = m / (time.perf_counter() - t0)
+    return {"array": whole, "blocks": blocks, "per_sample_call": single}
 
 
-def _armed_minutes(traces: list[Trace], event: str) -> float:
-    total = 0.0
-    for tr in traces:
-        lo, hi = _window(tr, event)
-        if event != "contact":
-            lo = max(lo, tr.pushing[0])
-        total += max(0.0, min(hi, float(tr.t[-1])) - lo)
-    return total / 60.0
+def _evaluate(traces: list[RunTrace], sets: dict[str, Any]) -> dict[str, Any]:
+    results: dict[str, dict[str, dict[str, float]]] = {}
+    counts: dict[str, dict[str, dict[str, float]]] = {}
+    for name, dset in sets.items():
+        for event in dset.events:
+            s = score(traces, dset, event)
+            results.setdefault(name, {})[event] = s.figures()
+            counts.setdefault(name, {})[event] = s.counts()
+    return {"detectors": results, "counts": counts}
+
+
+def _miss(event: str, f: dict[str, float]) -> float:
+    """How far figures ``f`` fall short of the event's targets (0: they meet them)."""
+    target_rate, target_fa = TARGETS[event]
+    return max(0.0, target_rate - f["detection_rate"]) * 100 + max(
+        0.0, f["false_alarms_per_min"] - target_fa
+    )
+
+
+def _worst(per: dict[str, dict[str, Any]], best: str) -> dict[str, dict[str, Any]]:
+    """For each event, the best set's worst figures over the conditions, and the
+    condition that misses the targets most (else the one with the lowest rate)."""
+    out: dict[str, dict[str, Any]] = {}
+    for event in EVENTS:
+        rows = [
+            (name, r["detectors"][best][event])
+            for name, r in per.items()
+            if event in r["detectors"].get(best, {})
+        ]
+        rows = [(n, f) for n, f in rows if not math.isnan(f["detection_rate"])]
+        if not rows:
+            continue
+        worst_name, _ = max(rows, key=lambda it: (_miss(event, it[1]), -it[1]["detection_rate"]))
+        out[event] = {
+            "detection_rate": min(f["detection_rate"] for _, f in rows),
+            "false_alarms_per_min": max(f["false_alarms_per_min"] for _, f in rows),
+            "delay_ms_p95": max(f["delay_ms_p95"] for _, f in rows),
+            "condition": worst_name,
+        }
+    return out
+
+
+def _vs_paper(detectors: dict[str, dict[str, dict[str, float]]]) -> float:
+    """micropush's obstacle delay p95 over the paper detector's, where the paper
+    detector finds at least 90 % (else NaN)."""
+    paper = detectors.get(PAPER, {}).get("obstacle")
+    own = detectors.get(BEST, {}).get("obstacle")
+    if not paper or not own or not paper["detection_rate"] >= 0.9:
+        return math.nan
+    return own["delay_ms_p95"] / paper["delay_ms_p95"]
 
 
 def bench_detectors(
-    seeds: int = 30,
-    scales: tuple[float, ...] = FRICTION_SCALES,
-    experiment: Any = None,
-    profile: Any = None,
-    first_seed: int = 0,
+    conditions: Sequence[Condition] | None = None,
+    seeds: int = 50,
+    first_seed: int = SCORING_SEED,
     free_air_s: float = 600.0,
+    profile: Any = None,
+    cache: Path | None = None,
+    jobs: int = 1,
+    throughput: bool = True,
 ) -> dict[str, Any]:
-    """Simulate, detect and score; returns the figures (see the module docstring).
-
-    ``free_air_s`` (s) of approach through free air are added, on which any contact
-    event is a false alarm.
-    """
-    if experiment is None or profile is None:
-        from micropush.bench.sim import _scene as builtin
-
-        experiment, profile = builtin()
-    traces = [
-        make_trace(experiment, profile, seed, scale, obstacle)
-        for scale in scales
-        for seed in range(first_seed, first_seed + seeds)
-        for obstacle in (False, True)
-    ]
-    if free_air_s > 0:
-        traces.append(make_free_air(experiment, profile, first_seed, free_air_s))
-    minutes = sum(tr.pushing[1] - tr.pushing[0] for tr in traces) / 60.0
-    armed_minutes = {e: _armed_minutes(traces, e) for e in EVENTS}
-    sets = detector_sets(profile)
-    results: dict[str, dict[str, dict[str, float]]] = {}
-    counts: dict[str, dict[str, dict[str, int]]] = {}
-    speeds: dict[str, dict[str, float]] = {}
-    for name, factories in sets.items():
-        results[name] = {}
-        for event, make in factories.items():
-            score = Score()
-            for tr in traces:
-                score_trace(tr, event, make(), score)
-            results[name][event] = score.figures(armed_minutes[event])
-            counts.setdefault(name, {})[event] = {
-                "truths": score.truths,
-                "hits": score.hits,
-                "false_alarms": score.false_alarms,
+    """Every detector set over ``conditions`` (default: the default condition alone),
+    with ``seeds`` free and obstacle runs each and ``free_air_s`` of free air; returns
+    the figures (see the module docstring)."""
+    chosen = list(conditions) if conditions is not None else [CONDITIONS["default"]]
+    if not chosen:
+        raise ConfigError(Issue("<argument>", 1, 1, "--conditions", "expected at least one"))
+    if seeds < 1:
+        raise ConfigError(Issue("<argument>", 1, 1, "--seeds", "expected at least 1 seed"))
+    profile = profile or _default_profile()
+    per: dict[str, dict[str, Any]] = {}
+    for cond in chosen:
+        traces = traces_for(
+            profile,
+            cond,
+            range(first_seed, first_seed + seeds),
+            free_air_s=free_air_s,
+            cache=cache,
+            jobs=jobs,
+        )
+        r = _evaluate(traces, detector_sets(profile))
+        bounds = physical_bounds(traces)
+        r["bound_ms"] = {
+            e: float(np.percentile(v, 95)) if v else math.nan for e, v in bounds.items()
+        }
+        r["aborted"] = sum(1 for tr in traces if tr.status == "aborted")
+        r["traces"] = len(traces)
+        r["truth_events"] = {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS}
+        r["obstacle_p95_vs_paper"] = _vs_paper(r["detectors"])
+        per[cond.name] = r
+    out: dict[str, Any] = {
+        "paper": PAPER,
+        "best": BEST,
+        "seeds": [first_seed, first_seed + seeds - 1],
+        "tuning_seeds": list(TUNING_SEEDS),
+        "conditions": {n: r["detectors"] for n, r in per.items()},
+        "counts": {n: r["counts"] for n, r in per.items()},
+        "details": {
+            n: {
+                k: r[k]
+                for k in ("bound_ms", "aborted", "traces", "truth_events", "obstacle_p95_vs_paper")
             }
-        batch, stream = zip(*(_throughput(f) for f in factories.values()), strict=True)
-        speeds[name] = {"batch": float(min(batch)), "streaming": float(min(stream))}
-    bounds = physical_bounds(traces)
-    armed = physical_bounds(traces, after_contact=ARMED_AFTER_S)
-    per_sample = {n: min(_per_sample_rate(f) for f in fs.values()) for n, fs in sets.items()}
-    return {
-        "paper": "paper_ratio",
-        "best": "micropush",
-        "bound_ms": {e: float(np.percentile(v, 95)) if v else math.nan for e, v in bounds.items()},
-        "bound_armed_ms": {
-            e: float(np.percentile(v, 95)) if v else math.nan for e, v in armed.items()
+            for n, r in per.items()
         },
-        "per_sample_calls_per_s": per_sample,
-        "detectors": results,
-        "counts": counts,
-        "samples_per_s": {n: s["batch"] for n, s in speeds.items()},
-        "streaming_samples_per_s": {n: s["streaming"] for n, s in speeds.items()},
-        "pushing_minutes": minutes,
-        "armed_minutes": armed_minutes,
-        "traces": len(traces),
-        "truth_events": {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS},
+        "worst": _worst(per, BEST),
     }
+    from micropush.bench.baselines import river_installed
+
+    if not river_installed():
+        out["left_out"] = ["page_hinkley: river is not installed (pip install 'micropush[bench]')"]
+    if throughput:
+        out["throughput_samples_per_s"] = _throughput(profile)
+    return out
+
+
+def _default_profile() -> Any:
+    from micropush.loader import resolve_profile
+
+    return resolve_profile("simulated")
 
 
 def false_alarm_upper95(count: int, minutes: float) -> float:
@@ -476,36 +504,61 @@ def false_alarm_upper95(count: int, minutes: float) -> float:
     return float(chi2.ppf(0.95, 2 * (count + 1)) / 2.0 / minutes)
 
 
-def format_report(report: dict[str, Any]) -> str:
-    """The figures as a plain table, one line per detector and event type."""
+def _rows(
+    detectors: dict[str, dict[str, dict[str, float]]],
+    counts: dict[str, dict[str, dict[str, float]]],
+) -> list[str]:
     lines = [
-        f"traces: {report['traces']}, pushing: {report['pushing_minutes']:.1f} min, "
-        f"true events: {report['truth_events']}",
-        "armed (min): " + ", ".join(f"{k} {v:.1f}" for k, v in report["armed_minutes"].items()),
-        "physical bound p95 (ms): "
-        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_ms"].items())
-        + "; armed 30 ms after contact: "
-        + ", ".join(f"{k} {v:.2f}" for k, v in report["bound_armed_ms"].items()),
         f"{'detector':<16} {'event':<15} {'rate':>7} {'FA/min':>7} {'FA 95%':>7} "
-        f"{'med ms':>7} {'p95 ms':>7}",
+        f"{'armed':>6} {'med ms':>7} {'p95 ms':>7}"
     ]
-    for name, events in report["detectors"].items():
+    for name, events in detectors.items():
         for event, f in events.items():
-            k = report["counts"][name][event]["false_alarms"]
-            upper = false_alarm_upper95(k, report["armed_minutes"][event])
+            c = counts[name][event]
+            upper = false_alarm_upper95(int(c["false_alarms"]), c["armed_minutes"])
             lines.append(
                 f"{name:<16} {event:<15} {f['detection_rate']:7.4f} "
-                f"{f['false_alarms_per_min']:7.3f} {upper:7.3f} {f['delay_ms_median']:7.2f} "
-                f"{f['delay_ms_p95']:7.2f}"
+                f"{f['false_alarms_per_min']:7.3f} {upper:7.3f} {c['armed_minutes']:6.1f} "
+                f"{f['delay_ms_median']:7.2f} {f['delay_ms_p95']:7.2f}"
             )
-    lines.append(
-        "FA 95%: one-sided 95 % upper confidence limit of the false-alarm rate "
-        "(Poisson), per minute armed"
-    )
-    for name, rate in report["samples_per_s"].items():
+    return lines
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """Per condition every set's figures, then micropush's worst over the conditions
+    and its bank's throughput."""
+    best = report["best"]
+    lines = [
+        f"seeds {report['seeds'][0]}-{report['seeds'][1]} per condition "
+        f"(settings chosen on seeds {report['tuning_seeds'][0]}-"
+        f"{report['tuning_seeds'][1]})"
+    ]
+    for name, detectors in report["conditions"].items():
+        d = report["details"][name]
+        ratio = d["obstacle_p95_vs_paper"]
         lines.append(
-            f"{name}: {rate:.3g} samples/s over an array, "
-            f"{report['streaming_samples_per_s'][name]:.3g} in 500-sample blocks, "
-            f"{report['per_sample_calls_per_s'][name]:.3g} one sample per call"
+            f"-- {name}: {d['traces']} runs, {d['aborted']} ended by the force limit; "
+            "level bound p95 (ms): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in d["bound_ms"].items())
+            + (f"; obstacle p95 {ratio:.2f} x the paper's" if math.isfinite(ratio) else "")
+        )
+        lines += _rows(detectors, report["counts"][name])
+    lines.append(
+        "FA 95%: one-sided 95 % upper confidence limit of the false-alarm rate (Poisson), "
+        "per minute armed; armed: minutes"
+    )
+    lines.append(f"worst of {best} over the conditions:")
+    for event, w in report["worst"].items():
+        lines.append(
+            f"  {event:<15} rate {w['detection_rate']:.4f}  FA/min "
+            f"{w['false_alarms_per_min']:.3f}  p95 {w['delay_ms_p95']:.2f} ms  "
+            f"(worst condition: {w['condition']})"
+        )
+    lines += [f"left out: {why}" for why in report.get("left_out", [])]
+    tp = report.get("throughput_samples_per_s")
+    if tp:
+        lines.append(
+            f"{best} bank: {tp['array']:.3g} samples/s over an array, {tp['blocks']:.3g} in "
+            f"500-sample blocks, {tp['per_sample_call']:.3g} one sample per call"
         )
     return "\n".join(lines)

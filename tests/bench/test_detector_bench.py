@@ -1,138 +1,210 @@
-"""A short run of the detector benchmark: traces, truth, scoring and the JSON contract."""
+"""A short run of the detector benchmark: the runtime's traces, truth, scoring, the
+condition grid and the JSON contract."""
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
 
 from micropush.bench.detectors import (
+    BankSet,
     Score,
     bench_detectors,
     detector_sets,
     false_alarm_upper95,
-    make_free_air,
-    make_trace,
     physical_bounds,
-    score_trace,
+    score,
+    window,
 )
-from micropush.bench.sim import _scene
+from micropush.bench.traces import CONDITIONS, DEFAULT, condition, free_air_trace, run_trace
 from micropush.cli import main
-from micropush.signals.build import detector_from_spec
+from micropush.errors import ConfigError
+from micropush.loader import resolve_profile
 
 
 @pytest.fixture(scope="module")
-def scene():  # type: ignore[no-untyped-def]
-    return _scene()
+def profile():  # type: ignore[no-untyped-def]
+    return resolve_profile("simulated")
 
 
-def test_traces_carry_truth_from_the_simulator(scene) -> None:  # type: ignore[no-untyped-def]
-    experiment, profile = scene
-    free = make_trace(experiment, profile, 0, 1.0, obstacle=False)
-    blocked = make_trace(experiment, profile, 0, 1.0, obstacle=True)
+@pytest.fixture(scope="module")
+def runs(profile):  # type: ignore[no-untyped-def]
+    return {scene: run_trace(profile, DEFAULT, scene, 3) for scene in ("free", "obstacle")}
+
+
+def test_traces_are_the_runtimes_moves_labelled_by_truth(runs) -> None:  # type: ignore[no-untyped-def]
+    free, blocked = runs["free"], runs["obstacle"]
     for tr in (free, blocked):
+        assert {"position", "push"} <= set(tr.windows)
         assert len(tr.truth["contact"]) == 1
         tc = tr.truth["contact"][0]
-        # before the true contact the measured force is sensor noise about the tare
-        before = tr.force[tr.t < tc - 0.005]
-        assert abs(float(np.mean(before))) < 0.05e-6
-        assert float(np.std(before)) < 0.1e-6
+        lo, hi = tr.window_times("push")
+        assert lo < tc < hi
+        # before the touch the force the detectors see is sensor noise about the zero
+        before = tr.zeroed[(tr.t > lo) & (tr.t < tc - 0.005)]
+        assert abs(float(np.mean(before))) < 0.05e-6 and float(np.std(before)) < 0.1e-6
         assert tr.truth["break_away"] and tr.truth["break_away"][0] > tc
-    assert blocked.truth["obstacle"] and not free.truth["obstacle"]
+        assert any(m.kind == "tare" and m.noise > 0 for m in tr.marks)
+        assert any(
+            m.kind == "move" and m.rate > 0 and abs(m.speed - DEFAULT.speed) < 1e-9
+            for m in tr.marks
+        )
+    assert free.truth["loss_of_object"] and not free.truth["obstacle"]
+    assert blocked.truth["obstacle"] and not blocked.truth["loss_of_object"]
     to = blocked.truth["obstacle"][0]
-    # the reference part carries the push: far more force after meeting it
-    k = np.searchsorted(blocked.t, to)
-    assert np.mean(blocked.force_true[k + 300 : k + 600]) > 3 * np.mean(
-        blocked.force_true[k - 3000 : k - 300]
-    )
+    k = int(np.searchsorted(blocked.t, to))
+    after = blocked.force_true[k + 300 : k + 600]
+    assert float(np.mean(after)) > 2 * float(np.mean(blocked.force_true[k - 3000 : k - 300]))
 
 
-def test_scoring_counts_hits_misses_and_false_alarms(scene) -> None:  # type: ignore[no-untyped-def]
-    experiment, profile = scene
-    tr = make_trace(experiment, profile, 1, 1.0, obstacle=True)
-    sets = detector_sets(profile)
-    score = Score()
-    score_trace(tr, "contact", sets["micropush"]["contact"](), score)
-    assert (score.truths, score.hits, score.false_alarms) == (1, 1, 0)
-    assert 0.0 < score.delays_ms[0] < 2.0
-    # a contact-level detector scored for obstacles fires once, as the push starts:
-    # far too early to be the obstacle, so a miss and one false alarm
-    wrong = Score()
-    score_trace(tr, "obstacle", sets["fixed_threshold"]["contact"](), wrong)
-    assert (wrong.truths, wrong.hits, wrong.false_alarms) == (1, 0, 1)
+def test_a_run_the_force_limit_ended_is_scored_only_up_to_it(runs) -> None:  # type: ignore[no-untyped-def]
+    blocked = runs["obstacle"]
+    assert blocked.status == "aborted" and blocked.ended is not None
+    span = window(blocked, "obstacle")
+    assert span is not None and span[1] == blocked.ended
+    assert float(np.max(blocked.zeroed[blocked.t <= blocked.ended])) <= 1.2 * blocked.force_limit
 
 
-def test_bounds_are_positive_and_finite(scene) -> None:  # type: ignore[no-untyped-def]
-    experiment, profile = scene
-    traces = [make_trace(experiment, profile, s, 1.0, ob) for s in range(2) for ob in (0, 1)]
-    bounds = physical_bounds(traces)
-    assert len(bounds["contact"]) == 4 and len(bounds["obstacle"]) == 2
-    assert all(0 <= b < 20 for b in bounds["contact"])
-    assert all(0 <= b < 100 for b in bounds["obstacle"])
+@dataclass
+class _Fixed:
+    """A detector set that reports given times."""
+
+    times: dict[str, list[float]]
+    events: list[str] = field(default_factory=lambda: ["contact", "obstacle"])
+
+    def found(self, trace, event, lo, hi):  # type: ignore[no-untyped-def]
+        return [t for t in self.times.get(event, []) if lo <= t <= hi]
 
 
-def test_free_air_contact_alarms_need_the_drift_tracked(scene) -> None:  # type: ignore[no-untyped-def]
-    experiment, profile = scene
-    drifting = profile.model_copy(deep=True)
-    drifting.sensor.offset_drift = 0.05e-6  # N/sqrt(s), 5x the default: 0.39 uN std in 60 s
-    untracked = drifting.model_copy(deep=True)
-    untracked.baseline.track = False
-    found = {}
-    for name, prof in (("tracked", drifting), ("untracked", untracked)):
-        tr = make_free_air(experiment, prof, 0, 60.0)
-        assert not tr.truth["contact"] and float(np.max(np.abs(tr.force_true))) == 0.0
-        score = Score()
-        score_trace(tr, "contact", detector_sets(prof)["micropush"]["contact"](), score)
-        assert score.truths == 0 and score.hits == 0
-        found[name] = score.false_alarms
-    assert found["tracked"] == 0
-    assert found["untracked"] > 0
+def test_scoring_counts_hits_misses_and_false_alarms(runs) -> None:  # type: ignore[no-untyped-def]
+    tr = runs["obstacle"]
+    tc, to = tr.truth["contact"][0], tr.truth["obstacle"][0]
+    lo, _ = tr.window_times("push")
+    s = score([tr], _Fixed({"contact": [lo + 0.001, tc + 0.0015]}), "contact")
+    assert (s.truths, s.hits, s.false_alarms) == (1, 1, 1)
+    assert s.delays_ms == [pytest.approx(1.5)]
+    # a detection after the first hit ends nothing more: that move is over
+    s = score([tr], _Fixed({"obstacle": [to + 0.002, to + 0.05]}), "obstacle")
+    assert (s.truths, s.hits, s.false_alarms) == (1, 1, 0)
+    miss = score([tr], _Fixed({"obstacle": [tc + 0.001]}), "obstacle")
+    assert (miss.truths, miss.hits, miss.false_alarms) == (1, 0, 1)
+    assert miss.figures()["detection_rate"] == 0.0
 
 
-def test_the_bench_scores_the_profiles_own_detectors(scene) -> None:  # type: ignore[no-untyped-def]
-    _, profile = scene
+def test_the_bench_replays_the_profiles_own_detectors(profile, runs) -> None:  # type: ignore[no-untyped-def]
+    tr = runs["free"]
     own = detector_sets(profile)["micropush"]
-    assert set(own) == {spec.event for spec in profile.detectors.values()}
-    for name, spec in profile.detectors.items():
-        det = own[spec.event]()
-        built = detector_from_spec(name, spec, float(profile.sample_rate))
-        assert type(det) is type(built) and det.params == built.params
-    # a profile with other settings gives the bench other detectors
-    other = profile.model_copy(deep=True)
-    other.detectors["contact"].level = 0.9e-6
-    assert detector_sets(other)["micropush"]["contact"]().params[1] == 0.9e-6
+    assert isinstance(own, BankSet)
+    assert score([tr], own, "contact").hits == 1
+    deaf = profile.model_copy(deep=True)
+    deaf.detectors["contact"] = deaf.detectors["contact"].model_copy(update={"floor": 1e-3})
+    assert score([tr], detector_sets(deaf)["micropush"], "contact").hits == 0
 
 
-def test_bench_report_contract(scene) -> None:  # type: ignore[no-untyped-def]
-    experiment, profile = scene
+def test_free_air_has_no_contact_and_bounds_are_finite(profile, runs) -> None:  # type: ignore[no-untyped-def]
+    air = free_air_trace(profile, DEFAULT, 0, 4.0)
+    assert not air.truth["contact"] and float(np.max(np.abs(air.force_true))) == 0.0
+    span = window(air, "contact")
+    assert span is not None and span[1] - span[0] > 3.5
+    s = score([air], detector_sets(profile)["micropush"], "contact")
+    assert s.truths == 0 and s.false_alarms == 0 and s.minutes > 3.5 / 60
+    bounds = physical_bounds([runs["free"], runs["obstacle"]])
+    assert len(bounds["contact"]) == 2 and len(bounds["obstacle"]) == 1
+    # the blocked push rises past its own recent peaks before the force limit ends it
+    assert len(bounds["obstacle_local"]) == 1
+    assert all(0 <= b < 50 for v in bounds.values() for b in v)
+
+
+def test_conditions_by_name_or_written_out() -> None:
+    assert condition("stiffness_2") is CONDITIONS["stiffness_2"]
+    c = condition("noise=3, speed=0.05 mm/s")
+    assert (c.noise, c.speed, c.stiffness) == (3.0, pytest.approx(0.05e-3), 8.0)
+    for bad, where in (
+        ("bogus", "--conditions"),
+        ("noise=0", "--conditions noise"),
+        ("speed=-1 mm/s", "--conditions speed"),
+        ("speed=3", "--conditions speed"),
+        ("colour=red", "--conditions"),
+    ):
+        with pytest.raises(ConfigError) as err:
+            condition(bad)
+        assert err.value.issues[0].field == where
+
+
+def test_bench_report_contract(profile) -> None:  # type: ignore[no-untyped-def]
     report = bench_detectors(
-        seeds=1, scales=(0.5, 2.5), experiment=experiment, profile=profile, free_air_s=6.0
+        [CONDITIONS["default"], condition("noise=3")],
+        seeds=1,
+        first_seed=5,
+        free_air_s=2.0,
+        profile=profile,
+        throughput=False,
     )
-    assert report["armed_minutes"]["contact"] > 0.1
-    assert report["paper"] in report["detectors"] and report["best"] in report["detectors"]
-    for events in report["detectors"].values():
-        for figures in events.values():
-            assert set(figures) == {
-                "detection_rate",
-                "false_alarms_per_min",
-                "delay_ms_median",
-                "delay_ms_p95",
-            }
-    best = report["detectors"][report["best"]]
-    assert best["contact"]["detection_rate"] == 1.0
-    assert best["obstacle"]["detection_rate"] == 1.0
-    assert math.isfinite(report["bound_ms"]["obstacle"])
-    assert all(v > 0 for v in report["samples_per_s"].values())
-    assert report["truth_events"]["contact"] == 4
+    assert set(report["conditions"]) == {"default", "noise=3"}
+    assert report["seeds"] == [5, 5]
+    for detectors in report["conditions"].values():
+        assert report["paper"] in detectors and report["best"] in detectors
+        for events in detectors.values():
+            for figures in events.values():
+                assert set(figures) == {
+                    "detection_rate",
+                    "false_alarms_per_min",
+                    "delay_ms_median",
+                    "delay_ms_p95",
+                }
+        best = detectors[report["best"]]
+        assert best["contact"]["detection_rate"] == 1.0
+    assert set(report["worst"]) >= {"contact", "obstacle"}
+    for w in report["worst"].values():
+        assert set(w) == {"detection_rate", "false_alarms_per_min", "delay_ms_p95", "condition"}
+        assert w["condition"] in report["conditions"]
+    with pytest.raises(ConfigError):
+        bench_detectors([], profile=profile)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--conditions", "bogus"],
+        ["--conditions", ""],
+        ["--conditions", "noise=-2"],
+        ["--conditions", "default", "--seeds", "0"],
+        ["--free-air", "-1"],
+    ],
+)
+def test_cli_bench_detectors_bad_input(argv, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    assert main(["bench", "detectors", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "<argument>:1:1:" in err[0]
 
 
 def test_cli_bench_detectors_json_last_line(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "detectors", "--json", "--seeds", "1", "--free-air", "3"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "detectors",
+                "--conditions",
+                "default",
+                "--json",
+                "--seeds",
+                "1",
+                "--free-air",
+                "2",
+                "--jobs",
+                "1",
+            ]
+        )
+        == 0
+    )
     last = capsys.readouterr().out.strip().splitlines()[-1]
     report = json.loads(last)
-    assert {"paper", "best", "bound_ms", "detectors", "samples_per_s"} <= set(report)
+    assert {"paper", "best", "conditions", "worst", "throughput_samples_per_s"} <= set(report)
+    assert report["throughput_samples_per_s"]["array"] > 0
 
 
 def test_false_alarm_upper_limit() -> None:
@@ -140,3 +212,26 @@ def test_false_alarm_upper_limit() -> None:
     assert false_alarm_upper95(0, 3.0) == pytest.approx(-math.log(0.05) / 3.0, rel=1e-9)
     assert false_alarm_upper95(4, 10.0) > 0.4
     assert math.isnan(false_alarm_upper95(0, 0.0))
+
+
+def test_score_of_nothing_is_nan() -> None:
+    f = Score().figures()
+    assert math.isnan(f["detection_rate"]) and math.isnan(f["false_alarms_per_min"])
+
+
+def test_runs_are_cached_by_what_can_change_them(profile) -> None:  # type: ignore[no-untyped-def]
+    from micropush.bench.traces import _cache_key
+
+    def key(p):  # type: ignore[no-untyped-def]
+        return _cache_key(DEFAULT, "free", 1, "None", p)
+
+    other = profile.model_copy(deep=True)
+    # an obstacle setting changes no run: its events end no bench move
+    other.detectors["obstacle"] = other.detectors["obstacle"].model_copy(update={"margin": 1.5})
+    assert key(other) == key(profile)
+    # a contact setting does: while a detector holds a contact the drift is not tracked
+    other.detectors["obstacle"] = other.detectors["obstacle"].model_copy(update={"k_sigma": 9.0})
+    assert key(other) != key(profile)
+    slower = profile.model_copy(deep=True)
+    slower.baseline.tau = 1.0
+    assert key(slower) != key(profile)
