@@ -146,19 +146,44 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "--seeds",
         type=int,
         default=None,
-        help="detectors: traces per friction level and scene (default 34); "
+        help="detectors: free and obstacle runs per condition (default 50); "
         "stops: runs per guard site (default 20)",
     )
     parser.add_argument(
-        "--first-seed", type=int, default=0, help="detectors: first seed of the traces (default 0)"
+        "--first-seed",
+        type=int,
+        default=None,
+        help="first seed of the runs (detectors: default 1000, past the tuning seeds "
+        "0-19; stops: default 0)",
+    )
+    parser.add_argument(
+        "--conditions",
+        nargs="*",
+        metavar="COND",
+        default=None,
+        help="detectors: score over these operating conditions (names of the grid, or "
+        "factor=value,... such as 'noise=3,speed=0.05 mm/s'); with no name, the whole grid "
+        "(default: the default condition alone)",
     )
     parser.add_argument(
         "--free-air",
         type=float,
         default=600.0,
         metavar="S",
-        help="detectors: seconds of approach through free air, on which "
+        help="detectors: seconds of moves through free air per condition, on which "
         "every contact event is a false alarm (default 600)",
+    )
+    parser.add_argument(
+        "--cache", metavar="DIR", default=None, help="detectors: keep the runs' traces here"
+    )
+    parser.add_argument(
+        "--tune-page-hinkley",
+        action="store_true",
+        help="detectors: choose the Page-Hinkley baseline's settings on the tuning seeds "
+        "of the default condition and print them",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=None, help="detectors: processes making runs (default: cores)"
     )
     parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
@@ -176,24 +201,87 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what == "stops":
         from micropush.bench.stops import bench_stops, format_stops, public
 
-        stops = bench_stops(seeds=args.seeds or 20, first_seed=args.first_seed)
+        stops = bench_stops(seeds=args.seeds or 20, first_seed=args.first_seed or 0)
         print(format_stops(stops))
         if args.json:
             print(json.dumps(_finite(public(stops)), allow_nan=False))
         return EXIT_OK
     if args.what == "detectors":
-        from micropush.bench.detectors import bench_detectors, format_report
-
-        report = bench_detectors(
-            seeds=args.seeds or 34, first_seed=args.first_seed, free_air_s=args.free_air
-        )
-        print(format_report(report))
-        if args.json:
-            print(json.dumps(_finite(report), allow_nan=False))
-        return EXIT_OK
+        return _bench_detectors(args)
     from micropush.bench.sim import bench_sim
 
     return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
+
+
+def _bench_detectors(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    from micropush.bench.detectors import SCORING_SEED, bench_detectors, format_report
+    from micropush.bench.traces import CONDITIONS, condition
+
+    if not (math.isfinite(args.free_air) and args.free_air >= 0):
+        raise ConfigError(Issue("<argument>", 1, 1, "--free-air", "expected seconds >= 0"))
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(Issue("<argument>", 1, 1, "--jobs", "expected at least 1"))
+    jobs = args.jobs or os.cpu_count() or 1
+    cache = Path(args.cache) if args.cache else None
+    if args.tune_page_hinkley:
+        from micropush.bench.baselines import tune_page_hinkley
+        from micropush.bench.detectors import TUNING_SEEDS
+        from micropush.bench.traces import traces_for
+        from micropush.loader import resolve_profile
+
+        first, last = TUNING_SEEDS
+        traces = traces_for(
+            resolve_profile("simulated"),
+            CONDITIONS["default"],
+            range(first, last + 1),
+            free_air_s=60.0,
+            cache=cache,
+            jobs=jobs,
+        )
+        chosen_ph = tune_page_hinkley(traces)
+        for event, setting in chosen_ph.items():
+            print(
+                f"{event}: mode {setting[0]}, delta {setting[1]:g} uN, "
+                f"threshold {setting[2]:g} uN, alpha {setting[3]:g}"
+            )
+        if args.json:
+            print(json.dumps({"page_hinkley": chosen_ph}))
+        return EXIT_OK
+    if args.conditions is None:
+        chosen = [CONDITIONS["default"]]
+    elif not args.conditions:
+        chosen = list(CONDITIONS.values())
+    else:
+        names = [n for text in args.conditions for n in _split_conditions(text)]
+        if not names:
+            raise ConfigError(
+                Issue("<argument>", 1, 1, "--conditions", "expected at least one condition")
+            )
+        chosen = [condition(n) for n in names]
+    report = bench_detectors(
+        chosen,
+        seeds=args.seeds or 50,
+        first_seed=SCORING_SEED if args.first_seed is None else args.first_seed,
+        free_air_s=args.free_air,
+        cache=cache,
+        jobs=jobs,
+    )
+    print(format_report(report))
+    if args.json:
+        print(json.dumps(_finite(report), allow_nan=False))
+    return EXIT_OK
+
+
+def _split_conditions(text: str) -> list[str]:
+    """Names separated by spaces or semicolons; a written-out condition keeps its commas."""
+    return (
+        [part.strip() for part in text.replace(";", " ").split(" ") if part.strip()]
+        if ("=" not in text)
+        else [part.strip() for part in text.split(";") if part.strip()]
+    )
 
 
 def _print_figures(figures: dict[str, object], as_json: bool) -> int:
@@ -202,6 +290,90 @@ def _print_figures(figures: dict[str, object], as_json: bool) -> int:
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
     if as_json:
         print(json.dumps(_finite(figures), allow_nan=False))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- detect
+
+
+def _detect_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "file",
+        metavar="FILE",
+        help="a run's signals.h5 (or run directory), or a CSV of "
+        "time and force with units in its header: 't [s], force [N]'",
+    )
+    parser.add_argument(
+        "--profile",
+        metavar="NAME|FILE",
+        default=None,
+        help="whose detectors (default: the run's own profile.yaml, else simulated)",
+    )
+    parser.add_argument("--time-unit", default=None, help="CSV: unit of the time column")
+    parser.add_argument("--force-unit", default=None, help="CSV: unit of the force column")
+    parser.add_argument(
+        "--tare",
+        default="20 ms",
+        metavar="DURATION",
+        help="CSV: the quiet start taken as the tare (default 20 ms)",
+    )
+    parser.add_argument(
+        "--speed",
+        default=None,
+        metavar="SPEED",
+        help="CSV: the stage speed after the tare (e.g. '0.2 mm/s'; default: at rest)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="end with one JSON object on the last line"
+    )
+
+
+def _quantity_option(text: str, dimension: str, option: str) -> float:
+    from micropush.units import UnitError, parse_quantity
+
+    try:
+        return parse_quantity(text, dimension)  # type: ignore[arg-type]
+    except UnitError as e:
+        raise ConfigError(Issue("<argument>", 1, 1, option, str(e))) from None
+
+
+def _detect(args: argparse.Namespace) -> int:
+    """Run a profile's detectors over a recorded force trace and print the events."""
+    from micropush.loader import load_profile, resolve_profile
+    from micropush.report.detect import detect_trace, read_trace
+
+    trace = read_trace(
+        args.file,
+        time_unit=args.time_unit,
+        force_unit=args.force_unit,
+        tare_s=_quantity_option(args.tare, "time", "--tare"),
+        speed_m_per_s=_quantity_option(args.speed, "velocity", "--speed") if args.speed else 0.0,
+    )
+    if args.profile is not None:
+        profile = resolve_profile(args.profile, file="--profile")
+    elif trace.profile_file is not None:
+        profile = load_profile(trace.profile_file)
+    else:
+        profile = resolve_profile("simulated")
+    events, rate = detect_trace(trace, profile)
+    stated = float(profile.sample_rate)
+    if abs(rate - stated) > 1e-3 * stated:
+        print(
+            f"notice: the trace is sampled at {rate:.6g} Hz, the profile states "
+            f"{stated:.6g} Hz; the detectors run at the trace's rate",
+            file=sys.stderr,
+        )
+    print(
+        f"{len(events)} events in {trace.t[-1] - trace.t[0]:.3f} s of {trace.source} "
+        f"({profile.name} detectors, {rate:.6g} Hz)"
+    )
+    for e in events:
+        print(f"{e.t:12.6f} s  {e.type:<15} {e.detector:<16} {e.value:.6g}")
+    if args.json:
+        rows = [
+            {"type": e.type, "t": e.t, "detector": e.detector, "value": e.value} for e in events
+        ]
+        print(json.dumps(_finite({"events": rows}), allow_nan=False))
     return EXIT_OK
 
 
@@ -261,6 +433,7 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "schema": (_schema_arguments, _schema),
     "run": (_run_arguments, _run),
     "bench": (_bench_arguments, _bench),
+    "detect": (_detect_arguments, _detect),
     "reproduce": (_reproduce_arguments, _reproduce),
     "plot": (_plot_arguments, _plot),
 }

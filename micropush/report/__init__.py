@@ -1,5 +1,7 @@
-"""Reading run directories: summaries, signals, events, and comparing runs."""
+"""Reading run directories: summaries, signals, events, comparing runs, and running a
+profile's detectors over a recorded trace."""
 
+from micropush.report.detect import RecordedTrace, detect_trace, read_trace
 from micropush.report.summary import (
     Summary,
     compare_runs,
@@ -11,11 +13,14 @@ from micropush.report.summary import (
 )
 
 __all__ = [
+    "RecordedTrace",
     "Summary",
     "compare_runs",
+    "detect_trace",
     "read_events",
     "read_signals",
     "read_summary",
+    "read_trace",
     "read_transitions",
     "read_truth",
 ]
