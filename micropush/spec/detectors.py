@@ -6,6 +6,7 @@ the settings the detector benchmark measured (``micropush bench detectors``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
@@ -33,15 +34,22 @@ PositiveForce = Annotated[Force, Field(gt=0)]
 Direction = Literal["rising", "falling"]
 
 
-def _slow_above_fast(tau_slow: float, info: ValidationInfo) -> float:
-    fast = info.data.get("tau_fast")
-    if fast is not None and tau_slow <= fast:
-        raise PydanticCustomError(
-            "tau_slow",
-            "must be longer than tau_fast ({slow} s <= {fast} s)",
-            {"slow": tau_slow, "fast": fast},
-        )
-    return tau_slow
+def _after(low: str, *, strict: bool) -> Callable[[float, ValidationInfo], float]:
+    """A validator of a time that must be longer than (``strict``) or at least the time
+    ``low`` given before it."""
+
+    def check(value: float, info: ValidationInfo) -> float:
+        other = info.data.get(low)
+        if other is not None and (value <= other if strict else value < other):
+            rule = f"must be longer than {low}" if strict else f"must not be below {low}"
+            raise PydanticCustomError(
+                str(info.field_name),
+                rule + " ({value} s against {other} s)",
+                {"value": value, "other": other},
+            )
+        return value
+
+    return check
 
 
 class ThresholdDetectorSpec(SpecModel):
@@ -72,17 +80,7 @@ class _AdaptiveSpec(SpecModel):
     tau_min: PositiveTime = "0.1 ms"
     tau_max: PositiveTime = "5 ms"
 
-    @field_validator("tau_max")
-    @classmethod
-    def _tau_range(cls, tau_max: float, info: ValidationInfo) -> float:
-        low = info.data.get("tau_min")
-        if low is not None and tau_max < low:
-            raise PydanticCustomError(
-                "tau_max",
-                "must not be below tau_min ({high} s < {low} s)",
-                {"high": tau_max, "low": low},
-            )
-        return tau_max
+    _tau_range = field_validator("tau_max")(_after("tau_min", strict=False))
 
 
 class LevelDetectorSpec(_AdaptiveSpec):
@@ -107,7 +105,7 @@ class RatioDetectorSpec(SpecModel):
     arm_after: NonNegativeTime = "150 ms"
     refractory: NonNegativeTime = "50 ms"
 
-    _slow = field_validator("tau_slow")(_slow_above_fast)
+    _slow = field_validator("tau_slow")(_after("tau_fast", strict=True))
 
 
 class EnvelopeDetectorSpec(_AdaptiveSpec):
@@ -171,7 +169,7 @@ class CusumDetectorSpec(SpecModel):
     arm_after: NonNegativeTime = "150 ms"
     refractory: NonNegativeTime = "50 ms"
 
-    _slow = field_validator("tau_slow")(_slow_above_fast)
+    _slow = field_validator("tau_slow")(_after("tau_fast", strict=True))
 
 
 class BreakAwayDetectorSpec(_AdaptiveSpec):
