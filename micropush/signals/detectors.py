@@ -12,23 +12,28 @@ Kinds:
   (``tau_fast``, 2 ms); the event fires when their ratio crosses ``ratio`` (rising:
   contact, obstacle) or ``1/ratio`` (falling: loss of the object). ``floor`` keeps the
   ratio finite where the mean is near zero.
-* :class:`EnvelopeDetector` — micropush's obstacle detector: the fast force against a
-  slowly decaying envelope of the recent *peaks* rather than the mean. Stick-slip peaks
-  sit well below the break-away and obstacle levels, so a margin over the envelope
-  fires much earlier than a margin over the mean, at any friction level.
+* :class:`EnvelopeDetector` — micropush's obstacle detector: the filtered force against
+  an envelope of the push's own slip-confirmed *peaks* (decaying per travel) rather than
+  the mean. Stick-slip peaks sit well below the break-away and obstacle levels, so a
+  margin over the envelope fires much earlier than a margin over the mean, at any
+  friction level.
 * :class:`CusumDetector` — a one-sided CUSUM of the relative residual
   ``(fast - slow) / max(slow, floor)`` (Page's test): sustained excursions accumulate,
   single stick-slip peaks do not.
-* :class:`LevelDetector` — the fast force against an absolute level with a hold time:
-  contact (rising) and loss of the object (falling to the no-contact level).
-* :class:`BreakAwayDetector` — after contact, the first drop of the fast force by
-  ``drop`` below its running peak: a stuck part has started to slide.
+* :class:`LevelDetector` — the beginning of a contact (rising) or its end (falling: loss
+  of the object), once per contact.
+* :class:`BreakAwayDetector` — once per contact, the first drop of the filtered force
+  from its running peak: a stuck part has started to slide.
 * :class:`FaultDetector` — non-finite samples, a stalled sensor (the same reading for
   ``stall`` s) or a silent one (a gap of more than ``stall`` s between samples).
 
-Detectors that need a settled signal (ratio, envelope, CUSUM for obstacles) stay
-disarmed for ``arm_after`` s after the force first exceeds ``floor`` (their mean settles
-faster meanwhile): the break-away peak that follows every contact is not an obstacle.
+The level, envelope and break-away detectors are adaptive: they share one contact
+hysteresis (:func:`_touch`) and take their levels and times from a
+:class:`~micropush.signals.context.Context` (each tare's measured noise, the rig's stated
+sensor, each move's speed and force rate) through :meth:`Detector.adapt`. The ratio and
+CUSUM detectors, the pushing paper's and Page's, keep fixed settings: they stay disarmed
+for ``arm_after`` s after the force first exceeds ``floor`` (their mean settles faster
+meanwhile), since the break-away peak that follows every contact is not an obstacle.
 """
 
 from __future__ import annotations
