@@ -34,7 +34,7 @@ import numpy as np
 from micropush.errors import ConfigError, Issue
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
-from micropush.signals.events import Event
+from micropush.signals.events import SAFETY_EVENTS, Event
 from micropush.signals.replay import Mark, marks_from_records, replay
 
 __all__ = ["RecordedTrace", "detect_trace", "read_csv_trace", "read_run_trace", "read_trace"]
@@ -199,9 +199,10 @@ def read_trace(path: str | Path, **csv_options: Any) -> RecordedTrace:
 
 
 def detect_trace(trace: RecordedTrace, profile: Any) -> tuple[list[Event], float]:
-    """Every event ``profile``'s detectors find in ``trace``, and the rate they ran at
-    (Hz). A move mark without a force rate (a CSV's) gets the profile's stiffness times
-    its speed."""
+    """Every event ``profile``'s detectors find in ``trace``, the signal events from its
+    first tare on (before it the force has no zero), and the rate they ran at (Hz). A
+    move mark without a force rate (a CSV's) gets the profile's stiffness times its
+    speed."""
     rate = trace.sample_rate_Hz
     facts = SensorFacts.of_profile(profile)
     facts = replace(facts, sample_rate_Hz=rate, bandwidth_Hz=min(facts.bandwidth_Hz, rate / 2))
@@ -220,4 +221,5 @@ def detect_trace(trace: RecordedTrace, profile: Any) -> tuple[list[Event], float
         sensor=facts,
     )
     events, _ = replay(bank, trace.t, trace.force, marks)
-    return events, rate
+    first = min((m.sample for m in marks if m.kind == "tare"), default=0)
+    return [e for e in events if e.sample >= first or e.type in SAFETY_EVENTS], rate

@@ -102,3 +102,9 @@ def test_bad_traces_get_one_located_line(tmp_path: Path, capsys) -> None:  # typ
     wrong = _csv(tmp_path / "wrong.csv", t, f, header="t [s], force [m]")
     assert "wrong.csv:1:2: column 2 unit" in _bad_line(capsys, str(wrong))
     assert "no such file" in _bad_line(capsys, str(tmp_path / "missing.csv"))
+
+
+def test_signal_events_before_the_first_tare_are_left_out(run_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    first_tare = min(r["t"] for r in read_events(run_dir) if r["type"] == "tare")
+    events = _events(capsys, str(run_dir))
+    assert events and all(float(e["t"]) > first_tare for e in events)  # type: ignore[arg-type]
