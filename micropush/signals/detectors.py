@@ -47,7 +47,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from micropush.errors import ConfigError, Issue
-from micropush.signals.context import Context
+from micropush.signals.context import Context, ema_alpha
 from micropush.signals.events import Event
 from micropush.spec.detectors import DETECTOR_SPECS
 
@@ -58,10 +58,6 @@ LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
 def _check(name: str, field: str, ok: bool, message: str) -> None:
     if not ok:
         raise ConfigError(Issue("<detector>", 1, 1, f"{name}.{field}", message))
-
-
-def _alpha(tau: float, dt: float) -> float:
-    return 1.0 - math.exp(-dt / tau)
 
 
 def _change_noise(a: float, noise: float) -> float:
@@ -491,9 +487,9 @@ class RatioDetector(Detector):
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
         dt = 1 / sample_rate_Hz
         self.params = (
-            _alpha(p["tau_fast"], dt),
-            _alpha(p["tau_slow"], dt),
-            _alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
+            ema_alpha(p["tau_fast"], dt),
+            ema_alpha(p["tau_slow"], dt),
+            ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
             p["ratio"],
             p["floor"],
             p["direction"] == "rising",
@@ -579,7 +575,7 @@ class _Adaptive(Detector):
             max(p["tau_min"], ctx.sensor_tau, hold / 2.0),
         )
         on = ctx.level(p["k_sigma"], p["k_zero"], tau, p["floor"])
-        return _alpha(tau, ctx.dt), tau, on, p["release"] * on, float(round(ctx.samples(hold)))
+        return ema_alpha(tau, ctx.dt), tau, on, p["release"] * on, float(round(ctx.samples(hold)))
 
     def zero_growth(self, ctx: Context) -> float:
         """How fast the levels rise in contact, where nothing tracks the zero: ``k_zero``
@@ -643,7 +639,7 @@ class EnvelopeDetector(_Adaptive):
         r = p["rate"] * ctx.rate_N_per_s
         if r > 0:
             tau_rate = min(p["tau_rate_max"], max(tau, p["rate_k_sigma"] * noise / r))
-            a_lag, rise = _alpha(tau_rate, ctx.dt), r * tau_rate * 0.63
+            a_lag, rise = ema_alpha(tau_rate, ctx.dt), r * tau_rate * 0.63
         else:
             a_lag, rise = 0.0, -math.inf
         return (
@@ -704,9 +700,9 @@ class CusumDetector(Detector):
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
         dt = 1 / sample_rate_Hz
         self.params = (
-            _alpha(p["tau_fast"], dt),
-            _alpha(p["tau_slow"], dt),
-            _alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
+            ema_alpha(p["tau_fast"], dt),
+            ema_alpha(p["tau_slow"], dt),
+            ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
             p["drift"],
             p["limit"],
             p["floor"],
