@@ -132,5 +132,6 @@ baseline:
 # (through their filter) plus k_zero times the zero's possible drift, at least a floor;
 # their filter, hold and arming follow each move's speed and force rate (the
 # stiffness above times the speed); the obstacle detector compares the force with the
-# push's own slip peaks. Chosen on seeds 0-19 of `micropush bench detectors
-# --conditions`. A `detectors:` map here replaces them, one detector per name.
+# push's own slip peaks and reads the rhythm of its stick-slip. Chosen on seeds 0-19
+# (the rhythm rules on 1000-1039) of `micropush bench detectors --conditions`. A
+# `detectors:` map here replaces them, one detector per name.

@@ -153,8 +153,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "--first-seed",
         type=int,
         default=None,
-        help="first seed of the runs (detectors: default 1000, past the tuning seeds "
-        "0-19; stops: default 0)",
+        help="first seed of the runs (detectors: default 2000, past the tuning seeds "
+        "0-19 and 1000-1039; stops: default 0)",
     )
     parser.add_argument(
         "--conditions",
@@ -232,7 +232,7 @@ def _bench_detectors(args: argparse.Namespace) -> int:
         from micropush.bench.traces import traces_for
         from micropush.loader import resolve_profile
 
-        first, last = TUNING_SEEDS
+        first, last = TUNING_SEEDS[0]
         traces = traces_for(
             resolve_profile("simulated"),
             CONDITIONS["default"],

@@ -71,9 +71,11 @@ __all__ = [
     "window",
 ]
 
-#: Seeds the shipped settings were chosen on; the bench scores from SCORING_SEED on.
-TUNING_SEEDS = (0, 19)
-SCORING_SEED = 1000
+#: Seed ranges (first, last) the shipped settings were chosen on: every setting on the
+#: first, the envelope's stick-slip rhythm rules on the second; the bench scores from
+#: SCORING_SEED on.
+TUNING_SEEDS = ((0, 19), (1000, 1039))
+SCORING_SEED = 2000
 PAPER, BEST = "paper_ratio", "micropush"
 EVENTS = SIGNAL_EVENTS
 BEFORE_S = 2e-3
@@ -470,7 +472,7 @@ def bench_detectors(
         "paper": PAPER,
         "best": BEST,
         "seeds": [first_seed, first_seed + seeds - 1],
-        "tuning_seeds": list(TUNING_SEEDS),
+        "tuning_seeds": [list(r) for r in TUNING_SEEDS],
         "conditions": {n: r["detectors"] for n, r in per.items()},
         "counts": {n: r["counts"] for n, r in per.items()},
         "details": {
@@ -530,8 +532,9 @@ def format_report(report: dict[str, Any]) -> str:
     best = report["best"]
     lines = [
         f"seeds {report['seeds'][0]}-{report['seeds'][1]} per condition "
-        f"(settings chosen on seeds {report['tuning_seeds'][0]}-"
-        f"{report['tuning_seeds'][1]})"
+        "(settings chosen on seeds "
+        + " and ".join(f"{a}-{b}" for a, b in report["tuning_seeds"])
+        + ")"
     ]
     for name, detectors in report["conditions"].items():
         d = report["details"][name]

@@ -182,13 +182,24 @@ def _envelope_run(
     a_vl,
     settle_n,
     k_peak,
+    stop_k,
+    stop_cv,
+    stop_min_n,
+    stop_level,
+    stop_slips,
+    stick_k,
+    stick_margin,
+    stop_drop,
+    stick_n,
 ):
     # st: fast, in contact, release count, started, peak, envelope, armed, samples above
     #     the reference, samples since the last slip, mean interval between slips, slips
     #     seen, mean force, samples since the touch (arming), lagging force, samples in
     #     contact, mean slip peak, mean squared deviation of the slip peaks, samples of a
     #     calm plateau, last fast force, short and long mean change per sample, falling
-    #     from a confirmed slip (st[4] then follows the trough)
+    #     from a confirmed slip (st[4] then follows the trough), mean squared deviation
+    #     of the slip intervals, samples above the stop level since the last slip, mean
+    #     slip drop, last slip peak
     for i in range(x.shape[0]):
         f = _filter(st, x[i], a)
         change = _touch(st, f, on, off, hold_n, zk, 14)
@@ -196,7 +207,7 @@ def _envelope_run(
             st[4] = f
             st[11] = f
             st[13] = f
-            for j in (5, 6, 7, 8, 9, 10, 12, 15, 16, 17, 19, 20, 21):
+            for j in (5, 6, 7, 8, 9, 10, 12, 15, 16, 17, 19, 20, 21, 22, 23, 24, 25):
                 st[j] = 0.0
             st[18] = f
         if st[1] == 0.0:
@@ -217,18 +228,22 @@ def _envelope_run(
                 st[4] = f
             elif f - st[4] > drop_min:
                 st[21] = 0.0
+                st[24] += max(0.05, 1.0 / max(st[10], 1.0)) * (st[25] - st[4] - st[24])
                 st[4] = f
         elif f > st[4]:
             st[4] = f
         elif st[4] - f > max(drop * st[4], drop_min):
             st[21] = 1.0
+            st[25] = st[4]
             if st[4] > st[5]:
                 st[5] = st[4]
             st[6] = 1.0
             st[10] += 1.0
             if st[10] > 1.0:
                 w = max(0.05, 1.0 / (st[10] - 1.0))
-                st[9] += w * (st[8] - st[9])
+                gap = st[8] - st[9]
+                st[9] += w * gap
+                st[22] = 0.0 if st[10] == 2.0 else st[22] + w * (gap * gap - st[22])
                 if st[10] == 2.0:
                     st[15] = st[4]
                 else:
@@ -236,6 +251,7 @@ def _envelope_run(
                     st[15] += w * dev
                     st[16] += w * (dev * dev - st[16])
             st[8] = 0.0
+            st[23] = 0.0
             st[4] = f
         # st[12] counts the touch sample itself: st[12] - 1 samples of travel since
         if st[6] == 0.0 and st[12] - 1.0 >= arm_n:
@@ -261,11 +277,34 @@ def _envelope_run(
                 st[17] = 0.0
         else:
             st[17] = 0.0
+        # regular stick-slip the sensor shows: enough slips, even intervals that the
+        # bandwidth resolves, drops well out of the peaks' level
+        regular = (
+            st[10] >= stop_slips
+            and st[9] >= stop_min_n
+            and st[22] < (stop_cv * st[9]) ** 2
+            and st[24] >= stop_drop * st[15]
+        )
+        # stopped stick-slip: no slip for stop_k mean intervals with the force near the
+        # slip peaks (the pushed part met a movable one and both slide on)
+        if stop_k > 0.0 and regular:
+            if f > st[11] + stop_level * (st[15] - st[11]):
+                st[23] += 1.0
+                if st[23] > stop_k * st[9]:
+                    st[6] = 0.0
+                    st[7] = 0.0
+                    st[23] = 0.0
+                    st[12] = -1e300
+                    return i, f / max(st[15], 1e-300)
+            else:
+                st[23] = 0.0
         spread = math.sqrt(st[16])
         above = max((margin - 1.0) * st[5], k_spread * spread)
         usual = st[15] + k_peak * spread if st[10] >= 3.0 else 0.0
         ref = max(st[5] + above, margin * st[11], usual) + offset
-        if f > ref and f - st[13] >= rise:
+        # within a stick of the last slip the force may still slip: a higher bar
+        early = regular and st[8] <= min(stick_k * st[9], stick_n) and f < stick_margin * ref
+        if f > ref and f - st[13] >= rise and not early:
             st[7] += 1.0
             if st[7] > fire_n:
                 st[6] = 0.0
@@ -599,11 +638,19 @@ class EnvelopeDetector(_Adaptive):
     slip of a contact the part is held by static friction, and a force rising against it
     looks the same as one rising against an obstacle: the detector waits for the
     break-away (or ``arm_travel``, after which no part could still be stuck).
+
+    Where the sensor shows regular stick-slip, its rhythm is read too: stick-slip that
+    stops with the force near the slip peaks for a few mean slip intervals is an
+    obstacle (the pushed part met a movable one and both slide on at the sum of their
+    friction), and a force that passes the envelope within a stick of the last slip
+    must clear a higher bar, since it may still slip (a patch of higher friction).
+    Where the stick-slip is faster than the sensor, irregular or lost in the noise,
+    neither rule has an opinion.
     """
 
     code = ENVELOPE
     kind = "envelope"
-    _state_size = 22
+    _state_size = 26
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
@@ -624,12 +671,20 @@ class EnvelopeDetector(_Adaptive):
         _check(name, "calm", 0 <= p["calm"] < 1, "must be >= 0 and < 1")
         _check(name, "calm_travel", p["calm_travel"] > 0, "must be > 0 m")
         _check(name, "rate", 0 <= p["rate"] < 1, "must be >= 0 and < 1")
+        for f in ("stop_intervals", "stop_level", "stop_periods", "stick_intervals"):
+            _check(name, f, p[f] >= 0, "must be >= 0")
+        _check(name, "stop_slips", p["stop_slips"] >= 2, "must be >= 2")
+        _check(name, "stop_cv", p["stop_cv"] > 0, "must be > 0")
+        _check(name, "stop_drop", 0 <= p["stop_drop"] < 1, "must be >= 0 and < 1")
+        _check(name, "stick_travel", p["stick_travel"] >= 0, "must be >= 0 m")
+        _check(name, "stick_margin", p["stick_margin"] >= 1, "must be >= 1")
 
     def _params(self, ctx: Context) -> tuple[float, ...]:
         p = self.settings
         a, tau, on, off, hold_n = self.touch(ctx)
         noise = ctx.filtered_noise(tau)
         v = ctx.speed_m_per_s
+        bw = ctx.facts.bandwidth_Hz
         decay = math.exp(-ctx.dt * v / p["envelope_travel"]) if v > 0 else 1.0
         a_mean = 1.0 - math.exp(-ctx.dt * v / p["mean_travel"]) if v > 0 else 0.0
         arm_n = ctx.samples(ctx.travel_time(p["arm_travel"])) if v > 0 else math.inf
@@ -666,6 +721,15 @@ class EnvelopeDetector(_Adaptive):
             1.0 - math.exp(-ctx.dt * v / (10.0 * p["calm_travel"])) if v > 0 else 0.0,
             ctx.samples(ctx.travel_time(p["settle_travel"])),
             p["peak_k_sigma"],
+            p["stop_intervals"],
+            p["stop_cv"],
+            ctx.samples(p["stop_periods"] / bw) if bw > 0 else 0.0,
+            p["stop_level"],
+            float(p["stop_slips"]),
+            p["stick_intervals"],
+            p["stick_margin"],
+            p["stop_drop"],
+            ctx.samples(ctx.travel_time(p["stick_travel"])) if v > 0 else 0.0,
         )
 
     def new_move(self) -> None:
@@ -675,6 +739,7 @@ class EnvelopeDetector(_Adaptive):
         self._st[7] = 0.0
         self._st[12] = 0.0
         self._st[21] = 0.0
+        self._st[23] = 0.0
         self._st[4] = self._st[0]
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:

@@ -124,7 +124,18 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     least ``offset``), for ``fire_hold``, while it rises at least ``rate`` times as fast as
     the move builds force against a blocked part (stiffness x speed; 0: any rise).
 
-    The shape rule is a second opinion, off by default: with ``calm`` > 0 a force above
+    Where the sensor shows regular stick-slip (at least ``stop_slips`` slips, their
+    intervals varying by less than ``stop_cv`` of their mean, which is at least
+    ``stop_periods`` periods of the sensor's bandwidth, their mean drop at least
+    ``stop_drop`` of the mean slip peak), two rules read its rhythm. *Stopped
+    stick-slip*: the force has stood above the mean force plus ``stop_level`` of the way
+    to the mean slip peak for ``stop_intervals`` mean slip intervals without a slip, as
+    when the pushed part meets a movable one and both slide on together; it fires
+    without the margin. *A stick is no obstacle yet*: within ``stick_intervals`` mean
+    intervals of the last slip (at most ``stick_travel`` of travel) the force may still
+    slip, so it must pass ``stick_margin`` x the reference to fire.
+
+    The calm rule is a second opinion, off by default: with ``calm`` > 0 a force above
     every recent slip peak whose sample-to-sample change has fallen below ``calm`` of its
     usual (over ``calm_travel``, against ten times that), where the usual was ``visible``
     times the noise's, for ``sustain_travel``, fires without the margin. Stopped
@@ -151,6 +162,15 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     calm_travel: Annotated[Length, Field(gt=0)] = "0.3 um"
     visible: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 4.0
     rate: Annotated[float, Field(ge=0, lt=1)] = 0.3
+    stop_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
+    stop_level: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.8
+    stop_slips: Annotated[int, Field(ge=2)] = 12
+    stop_cv: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.5
+    stop_drop: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.3
+    stop_periods: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
+    stick_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
+    stick_travel: Annotated[Length, Field(ge=0)] = "0.5 um"
+    stick_margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.3
     rate_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
     tau_rate_max: PositiveTime = "50 ms"
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -947,8 +948,8 @@ def calm_slide(plateau: float) -> tuple[np.ndarray, int]:
 
 
 def test_envelope_calm_zero_never_fires_on_a_stop_below_the_margin() -> None:
-    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ))
-    assert ENVELOPE.calm == 0.0  # the default: the shape rule is off
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_intervals=0.0))
+    assert ENVELOPE.calm == 0.0  # the default: the calm rule is off
     noise = MOVING.filtered_noise(det.touch(MOVING)[1])
     offset = max(ENVELOPE.offset, ENVELOPE.offset_k_sigma * noise)
     plateau = 3.3 * UN
@@ -960,9 +961,87 @@ def test_envelope_calm_zero_never_fires_on_a_stop_below_the_margin() -> None:
     change = np.abs(np.diff(lowpass(x, a)[1000:k_stop])).mean()
     usual = math.sqrt(2 / math.pi) * a * MOVING.noise_N * math.sqrt(2 / (2 - a))
     assert change > 1.2 * ENVELOPE.visible * usual  # the sensor shows the stick-slip
-    calm = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, calm=0.5))
+    calm = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, calm=0.5, stop_intervals=0.0))
     events = calm.detect(times(len(x)), x)
     assert len(events) == 1 and k_stop < events[0].sample < k_stop + 100
+
+
+def test_envelope_stopped_stick_slip_near_its_peaks_is_an_obstacle() -> None:
+    # regular 2 ms stick-slip from 1 to 3 uN that stops at 2.9 uN: below the peaks and
+    # the margin, so only the rhythm tells
+    x, k_stop = calm_slide(2.9 * UN)
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ))
+    assert 2 * UN + ENVELOPE.stop_level * 1 * UN < 2.9 * UN < 3 * UN
+    events = det.detect(times(len(x)), x)
+    interval = 20
+    assert len(events) == 1
+    # stop_intervals of the measured mean interval after the last slip is confirmed
+    assert k_stop + (ENVELOPE.stop_intervals - 0.5) * interval <= events[0].sample
+    assert events[0].sample < k_stop + (ENVELOPE.stop_intervals + 1) * interval
+    # off, the same stop is never seen
+    off = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_intervals=0.0))
+    assert off.detect(times(len(x)), x) == []
+
+
+def test_stopped_stick_slip_at_the_sliding_mean_is_no_obstacle() -> None:
+    # the stick-slip dies out into smooth sliding at its mean force
+    x, _ = calm_slide(2.0 * UN)
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ))
+    assert det.detect(times(len(x)), x) == []
+
+
+def irregular_slide(plateau: float, seed: int = 3) -> tuple[np.ndarray, int]:
+    """Stick-slip from 1 to 3 uN whose intervals vary widely (5 to 60 samples), then a
+    plateau, and where it starts."""
+    rng = np.random.default_rng(seed)
+    parts = [np.zeros(200), np.linspace(0, 3 * UN, 31)[1:]]
+    for _ in range(200):
+        n = int(rng.integers(5, 60))
+        parts.append(np.linspace(1 * UN, 3 * UN, n))
+    x = np.concatenate(parts)
+    return np.concatenate([x, np.full(500, plateau)]), len(x)
+
+
+def test_stopped_rule_has_no_opinion_on_irregular_stick_slip() -> None:
+    x, _ = irregular_slide(2.9 * UN)
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ))
+    assert det.detect(times(len(x)), x) == []
+    # trusting any rhythm, the same stop fires
+    trusting = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_cv=10.0))
+    assert len(trusting.detect(times(len(x)), x)) == 1
+
+
+def test_stopped_rule_has_no_opinion_on_stick_slip_faster_than_the_sensor() -> None:
+    # 2 ms slips seen by a 500 Hz sensor: fewer than stop_periods of its period apart
+    x, _ = calm_slide(2.9 * UN)
+    slow_sensor = replace(FACTS, bandwidth_Hz=500.0)
+    ctx = replace(MOVING, facts=slow_sensor)
+    assert ENVELOPE.stop_periods / 500.0 > 20 * DT
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ), ctx)
+    assert det.detect(times(len(x)), x) == []
+
+
+def test_a_stick_past_the_envelope_must_clear_the_stick_margin() -> None:
+    # regular stick-slip from 1 to 3 uN every 20 samples, then one stick on a patch of
+    # higher friction that climbs to 3.6 uN (past margin x 3 uN) and slips back
+    x, _ = calm_slide(2.0 * UN)
+    k = len(x) - 500
+    high = np.linspace(1 * UN, 3.6 * UN, 22)
+    tail = np.concatenate([np.linspace(1 * UN, 3 * UN, 20) for _ in range(40)])
+    x = np.concatenate([x[:k], high, tail])
+    noise = MOVING.filtered_noise(
+        adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ)).touch(MOVING)[1]
+    )
+    offset = max(ENVELOPE.offset, ENVELOPE.offset_k_sigma * noise)
+    assert ENVELOPE.margin * 3 * UN + offset < 3.6 * UN
+    assert ENVELOPE.stick_margin * (ENVELOPE.margin * 3 * UN + offset) > 3.6 * UN
+    assert len(high) < min(ENVELOPE.stick_intervals * 20, ENVELOPE.stick_travel / SPEED / DT)
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ))
+    assert det.detect(times(len(x)), x) == []
+    # without the stick rule the patch is taken for an obstacle
+    eager = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stick_intervals=0.0))
+    events = eager.detect(times(len(x)), x)
+    assert len(events) == 1 and k < events[0].sample < k + len(high)
 
 
 def test_envelope_shape_rule_needs_stick_slip_the_sensor_shows() -> None:
@@ -1503,6 +1582,12 @@ BAD: list[tuple[type[Detector], str, Any]] = [
     (EnvelopeDetector, "calm", -0.1),
     (EnvelopeDetector, "calm_travel", 0.0),
     (EnvelopeDetector, "visible", 0.0),
+    (EnvelopeDetector, "stop_cv", 0.0),
+    (EnvelopeDetector, "stop_slips", 1),
+    (EnvelopeDetector, "stop_drop", 1.0),
+    (EnvelopeDetector, "stop_intervals", -1.0),
+    (EnvelopeDetector, "stick_margin", 0.9),
+    (EnvelopeDetector, "stick_travel", -1e-6),
     (EnvelopeDetector, "rate", 1.0),
     (EnvelopeDetector, "rate", -0.1),
     (CusumDetector, "tau_fast", 0.0),
