@@ -66,6 +66,7 @@ __all__ = [
     "detector_sets",
     "false_alarm_upper95",
     "format_report",
+    "margin_bound",
     "physical_bounds",
     "score",
     "window",
@@ -337,6 +338,80 @@ def _local_bound(tr: RunTrace, to: float) -> float | None:
     return float(tr.t[i0 + k[0]] - to) * 1e3 if len(k) else None
 
 
+def _range_max(x: np.ndarray) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """A query of the maxima of ``x`` over index ranges [lo, hi) (hi > lo), by a sparse
+    table."""
+    levels = [x]
+    while 2 ** len(levels) <= len(x):
+        prev, half = levels[-1], 2 ** (len(levels) - 1)
+        levels.append(np.maximum(prev[:-half], prev[half:]))
+
+    def query(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        k = np.floor(np.log2(hi - lo)).astype(int)
+        out = np.empty(len(lo))
+        for lev in np.unique(k):
+            sel = k == lev
+            tab = levels[lev]
+            out[sel] = np.maximum(tab[lo[sel]], tab[hi[sel] - 2**lev])
+        return out
+
+    return query
+
+
+def margin_bound(traces: Sequence[RunTrace]) -> dict[str, float]:
+    """The fewest pushes that any one margin over the push's own recent peaks misjudges,
+    noise-free.
+
+    The reference at a sample is the highest true force of the LOCAL_TRAVEL of travel
+    before the stick under way began (the last fall of the force). A free push whose
+    force passes ``m`` x its reference somewhere at least LOCAL_TRAVEL after the touch
+    gives a false obstacle at margin ``m``; a push into the reference whose force stays
+    within ``m`` x the highest force of the LOCAL_TRAVEL before the obstacle for the
+    WITHIN_S after it (or until its run ends) misses it. Returns the fewest errors over
+    all margins (``errors``), of how many pushes (``pushes``), and that margin."""
+    free: list[float] = []
+    blocked: list[float] = []
+    for tr in traces:
+        if not tr.truth["contact"] or "push" not in tr.windows:
+            continue
+        f, x = tr.force_true, tr.travel
+        i_touch = int(np.searchsorted(tr.t, tr.truth["contact"][0]))
+        if tr.scene == "free":
+            hi = int(np.searchsorted(tr.t, tr.window_times("push")[1]))
+            falls = np.flatnonzero(np.diff(f[: hi + 1]) < -1e-9) + 1
+            idx = np.arange(i_touch, hi)
+            if len(falls) == 0 or len(idx) == 0:
+                continue
+            k = np.searchsorted(falls, idx, side="right") - 1
+            ok = k >= 0
+            start = falls[np.maximum(k, 0)]
+            lo = np.searchsorted(x, x[start] - LOCAL_TRAVEL)
+            ok &= (lo >= i_touch) & (start > lo)
+            if not np.any(ok):
+                continue
+            ref = _range_max(f)(lo[ok], start[ok])
+            free.append(float(np.max(f[idx[ok]] / np.maximum(ref, 1e-12))))
+        elif tr.scene == "obstacle":
+            for to in tr.truth["obstacle"]:
+                i0 = int(np.searchsorted(tr.t, to))
+                before = (x >= x[min(i0, len(x) - 1)] - LOCAL_TRAVEL) & (tr.t < to)
+                if not np.any(before):
+                    continue
+                end = min(to + WITHIN_S, tr.ended if tr.ended is not None else tr.t[-1])
+                i1 = max(int(np.searchsorted(tr.t, end, side="right")), i0 + 1)
+                blocked.append(float(np.max(f[i0:i1]) / np.max(f[before])))
+    if not free or not blocked:
+        return {"errors": math.nan, "pushes": len(free) + len(blocked), "margin": math.nan}
+    e, n = np.sort(free), np.sort(blocked)
+    margins = np.concatenate([e, n, [1.0]])
+    # margin m: false obstacles where e > m, misses where n <= m
+    errors = (len(e) - np.searchsorted(e, margins, side="right")) + np.searchsorted(
+        n, margins, side="right"
+    )
+    best = int(np.argmin(errors))
+    return {"errors": int(errors[best]), "pushes": len(e) + len(n), "margin": float(margins[best])}
+
+
 def _throughput(profile: Any, n: int = 1_000_000, block: int = 500) -> dict[str, float]:
     """Samples per second of the profile's whole detector bank: over one array, in
     500-sample blocks, and one sample per call."""
@@ -463,6 +538,7 @@ def bench_detectors(
         r["bound_ms"] = {
             e: float(np.percentile(v, 95)) if v else math.nan for e, v in bounds.items()
         }
+        r["margin_bound"] = margin_bound(traces)
         r["aborted"] = sum(1 for tr in traces if tr.status == "aborted")
         r["traces"] = len(traces)
         r["truth_events"] = {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS}
@@ -478,7 +554,14 @@ def bench_detectors(
         "details": {
             n: {
                 k: r[k]
-                for k in ("bound_ms", "aborted", "traces", "truth_events", "obstacle_p95_vs_paper")
+                for k in (
+                    "bound_ms",
+                    "margin_bound",
+                    "aborted",
+                    "traces",
+                    "truth_events",
+                    "obstacle_p95_vs_paper",
+                )
             }
             for n, r in per.items()
         },
@@ -526,6 +609,15 @@ def _rows(
     return lines
 
 
+def _margin_line(mb: dict[str, float] | None) -> str:
+    if not mb or not math.isfinite(mb["errors"]):
+        return ""
+    return (
+        f"; margin bound: the best one margin over the push's own peaks "
+        f"(x{mb['margin']:.3f}) misjudges {mb['errors']} of {mb['pushes']} pushes"
+    )
+
+
 def format_report(report: dict[str, Any]) -> str:
     """Per condition every set's figures, then micropush's worst over the conditions
     and its bank's throughput."""
@@ -544,6 +636,7 @@ def format_report(report: dict[str, Any]) -> str:
             "level bound p95 (ms): "
             + ", ".join(f"{k} {v:.2f}" for k, v in d["bound_ms"].items())
             + (f"; obstacle p95 {ratio:.2f} x the paper's" if math.isfinite(ratio) else "")
+            + _margin_line(d.get("margin_bound"))
         )
         lines += _rows(detectors, report["counts"][name])
     lines.append(

@@ -228,7 +228,7 @@ def default_detectors() -> dict[str, DetectorSpec]:
     """The detectors a profile runs unless it names its own (measured by ``micropush
     bench detectors --conditions``): contact when the filtered force passes six times its
     noise; an obstacle when the force rises past the envelope of the push's own slips;
-    loss of the object when the contact has ended for 2 um of travel; break-away at the
+    loss of the object when the contact has ended for 1.5 um of travel; break-away at the
     first slip of a contact. Their levels follow each tare's noise, their times each
     move's speed and force rate."""
     return {

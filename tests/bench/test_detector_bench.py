@@ -3,6 +3,7 @@ condition grid and the JSON contract."""
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ from micropush.bench.detectors import (
     bench_detectors,
     detector_sets,
     false_alarm_upper95,
+    margin_bound,
     physical_bounds,
     score,
     window,
@@ -117,6 +119,23 @@ def test_free_air_has_no_contact_and_bounds_are_finite(profile, runs) -> None:  
     # the blocked push rises past its own recent peaks before the force limit ends it
     assert len(bounds["obstacle_local"]) == 1
     assert all(0 <= b < 50 for v in bounds.values() for b in v)
+
+
+def test_margin_bound_counts_what_no_one_margin_can_tell_apart(runs) -> None:  # type: ignore[no-untyped-def]
+    free, blocked = runs["free"], runs["obstacle"]
+    mb = margin_bound([free, blocked])
+    assert mb["pushes"] == 2 and mb["errors"] == 0 and mb["margin"] >= 1.0
+    # a free push whose force climbs far above its own peaks late in the push looks like
+    # an obstacle to any margin that finds the real one
+    odd = copy.deepcopy(free)
+    tc = free.truth["contact"][0]
+    hi = free.window_times("push")[1]
+    k = int(np.searchsorted(free.t, hi)) - 50
+    assert free.travel[k] - free.travel[int(np.searchsorted(free.t, tc))] > 40e-6
+    odd.force_true = free.force_true.copy()
+    odd.force_true[k - 200 : k] = np.linspace(0.0, 100e-6, 200)
+    worse = margin_bound([odd, blocked])
+    assert worse["errors"] == 1 and worse["pushes"] == 2
 
 
 def test_conditions_by_name_or_written_out() -> None:
