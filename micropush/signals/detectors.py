@@ -182,12 +182,12 @@ def _envelope_run(
     a_vl,
     settle_n,
     k_peak,
-    stop_k,
+    stop_intervals,
     stop_cv,
     stop_min_n,
     stop_level,
     stop_slips,
-    stick_k,
+    stick_intervals,
     stick_margin,
     stop_drop,
     stick_n,
@@ -285,12 +285,12 @@ def _envelope_run(
             and st[22] < (stop_cv * st[9]) ** 2
             and st[24] >= stop_drop * st[15]
         )
-        # stopped stick-slip: no slip for stop_k mean intervals with the force near the
-        # slip peaks (the pushed part met a movable one and both slide on)
-        if stop_k > 0.0 and regular:
+        # stopped stick-slip: no slip for stop_intervals mean intervals with the force
+        # near the slip peaks (the pushed part met a movable one and both slide on)
+        if stop_intervals > 0.0 and regular:
             if f > st[11] + stop_level * (st[15] - st[11]):
                 st[23] += 1.0
-                if st[23] > stop_k * st[9]:
+                if st[23] > stop_intervals * st[9]:
                     st[6] = 0.0
                     st[7] = 0.0
                     st[23] = 0.0
@@ -303,7 +303,8 @@ def _envelope_run(
         usual = st[15] + k_peak * spread if st[10] >= 3.0 else 0.0
         ref = max(st[5] + above, margin * st[11], usual) + offset
         # within a stick of the last slip the force may still slip: a higher bar
-        early = regular and st[8] <= min(stick_k * st[9], stick_n) and f < stick_margin * ref
+        in_stick = st[8] <= min(stick_intervals * st[9], stick_n)
+        early = regular and in_stick and f < stick_margin * ref
         if f > ref and f - st[13] >= rise and not early:
             st[7] += 1.0
             if st[7] > fire_n:
