@@ -249,13 +249,14 @@ class DetectorBank:
     def tare(self, offset: float, noise: float | None = None) -> None:
         """Take ``offset`` (N) as the new zero; the tracked drift starts again from it.
         ``noise`` (N, RMS) is the noise measured at this tare, which the detectors'
-        levels follow. A tare is taken at rest: no contact holds across it, and every
-        event detector starts afresh on the new zero."""
+        levels follow (never below the stated noise: :meth:`Context.tared`). A tare is
+        taken at rest: no contact holds across it, and every event detector starts afresh
+        on the new zero."""
         self.zero_state[:] = (offset, 1.0, 0.0, 0.0)
         for d in self.detectors[:-2]:
             d.tared()
         if noise is not None:
-            self.context = self.context.with_noise(noise)
+            self.context = self.context.tared(noise)
             if self._gate > 0.0:
                 # the gate's band stays clear of the gate's own noise
                 gate_noise = self.context.filtered_noise(self._gate)

@@ -98,7 +98,8 @@ class Context:
 
     Attributes:
         facts: what the rig states.
-        noise_N: the RMS noise the last tare measured (the stated noise before any tare).
+        noise_N: the RMS noise the last tare measured, never below the stated noise (the
+            stated noise before any tare).
         rate_N_per_s: the force rate of the move against a blocked part (stiffness times
             the stage speed along the sensitive axis); 0 at rest or across the axis.
         speed_m_per_s: the stage speed of the move; 0 at rest.
@@ -140,7 +141,16 @@ class Context:
         return replace(self, zero_noise_N=self.facts.drift_N_per_sqrt_s * math.sqrt(seconds))
 
     def with_noise(self, noise_N: float) -> Context:
+        """With a noise of ``noise_N`` (N, RMS) as it is."""
         return replace(self, noise_N=float(noise_N))
+
+    def tared(self, measured_N: float) -> Context:
+        """With the noise a tare measured (N, RMS), floored at the stated noise: the MAD
+        of a tare's few hundred samples reads the noise low by chance (relative standard
+        error about 1.17/sqrt(n): 8 % for 200 samples, 20 % low in one tare of a hundred),
+        and levels set from such a reading sit below their ``k`` sigma and fire in free
+        air. A tare can raise the levels, never lower them past the rig's statement."""
+        return self.with_noise(max(float(measured_N), self.facts.noise_rms_N))
 
     def with_move(self, rate_N_per_s: float, speed_m_per_s: float) -> Context:
         return replace(self, rate_N_per_s=float(rate_N_per_s), speed_m_per_s=float(speed_m_per_s))

@@ -139,3 +139,30 @@ def test_after_a_tare_the_filters_start_at_the_zero() -> None:
     # and a force that stays there is a contact within a few filter time constants
     rows, _ = bank.scan(t + 0.01, np.full(100, 2 * level))
     assert [bank.detectors[int(r[1])].event for r in rows][:1] == ["contact"]
+
+
+def test_a_tare_raises_the_levels_but_never_lowers_them_past_the_stated_noise() -> None:
+    # a tare's MAD over a few hundred samples reads the noise low by chance; a contact
+    # level from that reading would sit below its k sigma and fire in free air
+    from micropush.signals.context import SensorFacts
+
+    facts = SensorFacts(RATE_HZ, 0.05 * UN, 2000.0, 8.0, 0.01 * UN)
+
+    def contact_level(noise: float) -> float:
+        bank = DetectorBank(
+            list(build_detectors(default_detectors(), RATE_HZ).values()),
+            RATE_HZ,
+            force_limit=20 * UN,
+            fault_stall=10e-3,
+            sensor=facts,
+        )
+        bank.tare(0.0, noise)
+        bank.new_move(1.6e-3, 0.2e-3)
+        assert bank.context.noise_N == max(noise, facts.noise_rms_N)
+        contact = next(d for d in bank.detectors if d.event == "contact")
+        return float(contact.params[1])
+
+    stated = contact_level(0.05 * UN)
+    assert contact_level(0.04 * UN) == stated
+    assert contact_level(0.0) == stated
+    assert contact_level(0.15 * UN) > 1.5 * stated
