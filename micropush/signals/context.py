@@ -147,9 +147,9 @@ class Context:
     def tared(self, measured_N: float) -> Context:
         """With the noise a tare measured (N, RMS), floored at the stated noise: the MAD
         of a tare's few hundred samples reads the noise low by chance (relative standard
-        error about 1.17/sqrt(n): 8 % for 200 samples, 20 % low in one tare of a hundred),
-        and levels set from such a reading sit below their ``k`` sigma and fire in free
-        air. A tare can raise the levels, never lower them past the rig's statement."""
+        error about 1.17/sqrt(n): 8 % for 200 samples, 19 % low or more in one tare of a
+        hundred), and levels set from such a reading sit below their ``k`` sigma and fire
+        in free air. A tare can raise the levels, never lower them past the statement."""
         return self.with_noise(max(float(measured_N), self.facts.noise_rms_N))
 
     def with_move(self, rate_N_per_s: float, speed_m_per_s: float) -> Context:

@@ -191,6 +191,7 @@ def _envelope_run(
     stick_margin,
     stop_drop,
     stick_n,
+    peak_noise,
 ):
     # st: fast, in contact, release count, started, peak, envelope, armed, samples above
     #     the reference, samples since the last slip, mean interval between slips, slips
@@ -298,7 +299,8 @@ def _envelope_run(
                     return i, f / max(st[15], 1e-300)
             else:
                 st[23] = 0.0
-        spread = math.sqrt(st[16])
+        # the peaks' own spread: the noise's share of it is in the offset already
+        spread = math.sqrt(max(0.0, st[16] - peak_noise))
         above = max((margin - 1.0) * st[5], k_spread * spread)
         usual = st[15] + k_peak * spread if st[10] >= 3.0 else 0.0
         ref = max(st[5] + above, margin * st[11], usual) + offset
@@ -731,6 +733,7 @@ class EnvelopeDetector(_Adaptive):
             p["stick_margin"],
             p["stop_drop"],
             ctx.samples(ctx.travel_time(p["stick_travel"])) if v > 0 else 0.0,
+            noise * noise,
         )
 
     def new_move(self) -> None:

@@ -119,7 +119,8 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     first slip after the touch (the break-away), or after ``arm_travel``, and ignores
     the first ``settle_travel`` after the touch. It fires when the force exceeds the
     envelope by ``margin`` - 1 of it or ``spread_k_sigma`` times the spread of the slip
-    peaks (whichever is more), and passes the mean slip peak plus ``peak_k_sigma`` times
+    peaks less the filtered noise's share of it (whichever is more; the noise has its
+    own term), and passes the mean slip peak plus ``peak_k_sigma`` times
     their spread (from the third slip on), plus ``offset_k_sigma`` times the noise (at
     least ``offset``), for ``fire_hold``, while it rises at least ``rate`` times as fast as
     the move builds force against a blocked part (stiffness x speed; 0: any rise).

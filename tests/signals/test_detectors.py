@@ -761,6 +761,30 @@ def test_envelope_irregular_slip_peaks_raise_the_margin_by_their_spread() -> Non
     assert fast[found[5.0]] > 2.2 * UN * 0.99 + 5.0 * 0.07 * UN
 
 
+def test_envelope_the_noise_in_the_slip_peaks_is_not_counted_twice() -> None:
+    # the irregular peaks above (spread 0.1 uN), noise-free, told apart only by the noise
+    # the detector is told of: the noise's share of the peaks' spread is left out of the
+    # spread term (the offset covers the noise), so the same force fires sooner, though
+    # every other level would rise with the noise (here pinned: filter, drop, offset)
+    sticks = [np.zeros(200), np.linspace(0.0, 2 * UN, 31)[1:]]
+    for i in range(30):
+        top = (2.0, 2.2)[i % 2] * UN
+        sticks.append(1.5 * UN + (top - 1.5 * UN) * np.arange(100) / 99)
+    x = np.concatenate([*sticks, ramp(1.5 * UN, 0.1 * BLOCKED, 400)])
+    pinned = dict(spread_k_sigma=5.0, rate=0.0, tau_min=0.5e-3, tau_max=0.5e-3, drop_k_sigma=0.0)
+    pinned.update(offset_k_sigma=0.0, k_sigma=0.0, k_zero=0.0, stop_intervals=0.0)
+    found = []
+    for noise in (0.0, 0.25 * UN):
+        det = EnvelopeDetector("envelope", "obstacle", RATE_HZ, **pinned)
+        ctx = MOVING.with_noise(noise)
+        det.adapt(ctx)
+        events = det.detect(times(len(x)), x)
+        assert len(events) == 1
+        found.append(events[0].sample)
+    assert 0.07 * UN < MOVING.with_noise(0.25 * UN).filtered_noise(0.5e-3) < 0.09 * UN
+    assert found[1] < found[0]
+
+
 def test_envelope_a_rise_without_slips_keeps_its_reference_one_with_slips_lifts_it() -> None:
     det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, rate=0.0))
     base = slide()
