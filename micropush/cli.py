@@ -153,8 +153,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "--first-seed",
         type=int,
         default=None,
-        help="first seed of the runs (detectors: default 2000, past the tuning seeds "
-        "0-19 and 1000-1039; stops: default 0)",
+        help="first seed of the runs (detectors: default 4000, past the tuning seeds "
+        "0-19, 1000-1039 and 2000-2039; stops: default 0)",
     )
     parser.add_argument(
         "--conditions",

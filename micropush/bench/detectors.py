@@ -31,7 +31,10 @@ no margin at all.
 
 A loss of the object is due from the moment the true force has fallen below the sensor
 noise for good, and at the latest when the contact ends; a negative delay is a detection
-in that interval.
+in that interval. A missed loss, or a false one, that came where the reading was off the
+true force by more than the loss detector allows for (``offset_hidden_losses``: the
+zero's drift in a long contact, a tip still settling) read as a force no level can tell
+from a light push.
 """
 
 from __future__ import annotations
@@ -67,16 +70,18 @@ __all__ = [
     "false_alarm_upper95",
     "format_report",
     "margin_bound",
+    "offset_hidden_losses",
     "physical_bounds",
     "score",
     "window",
 ]
 
 #: Seed ranges (first, last) the shipped settings were chosen on: every setting on the
-#: first, the envelope's stick-slip rhythm rules on the second; the bench scores from
-#: SCORING_SEED on.
-TUNING_SEEDS = ((0, 19), (1000, 1039))
-SCORING_SEED = 2000
+#: first, the envelope's stick-slip rhythm rules on the second, the tare's noise floor
+#: and the envelope's spread net of the noise on the second and third; the bench scores
+#: from SCORING_SEED on.
+TUNING_SEEDS = ((0, 19), (1000, 1039), (2000, 2039))
+SCORING_SEED = 4000
 PAPER, BEST = "paper_ratio", "micropush"
 EVENTS = SIGNAL_EVENTS
 BEFORE_S = 2e-3
@@ -129,11 +134,12 @@ class BankSet:
         self.detectors = detectors
         self.profile = profile
         self.events = sorted({spec.event for spec in detectors.values()})
-        self._cache: dict[int, list[Any]] = {}
+        self._cache: dict[int, tuple[RunTrace, list[Any]]] = {}
 
     def found(self, trace: RunTrace, event: str, lo: float, hi: float) -> list[float]:
         key = id(trace)
-        if key not in self._cache:
+        # the trace is kept with its events: an id is unique only while its object lives
+        if key not in self._cache or self._cache[key][0] is not trace:
             bank = guard_bank(
                 self.detectors,
                 float(self.profile.sample_rate),
@@ -142,8 +148,8 @@ class BankSet:
                 baseline=self.profile.baseline,
                 sensor=trace.facts,
             )
-            self._cache[key] = replay(bank, trace.t, trace.force, trace.marks)[0]
-        return [e.t for e in self._cache[key] if e.type == event and lo <= e.t <= hi]
+            self._cache[key] = (trace, replay(bank, trace.t, trace.force, trace.marks)[0])
+        return [e.t for e in self._cache[key][1] if e.type == event and lo <= e.t <= hi]
 
 
 class OfflineSet:
@@ -263,36 +269,50 @@ def score(traces: Iterable[RunTrace], detectors: Any, event: str) -> Score:
     """
     s = Score()
     for trace in traces:
-        win = window(trace, event)
-        if win is None:
-            continue
-        lo, hi = win
-        found = sorted(detectors.found(trace, event, lo, hi))
-        truths = [tt for tt in trace.truth[event] if lo - BEFORE_S <= tt <= hi]
-        due = trace.loss_from if event == "loss_of_object" else trace.truth[event]
-        due = [e for tt, e in zip(trace.truth[event], due, strict=True) if tt in truths]
-        spans = [
-            (min(tt - BEFORE_S, te), tt + WITHIN_S, tt) for tt, te in zip(truths, due, strict=True)
-        ]
-        end = hi
-        pending = list(spans)
-        unclear = trace.ignore.get(event, [])
-        for td in found:
-            pending = [sp for sp in pending if sp[1] >= td]
-            hit = next((sp for sp in pending if sp[0] <= td <= sp[1]), None)
-            if hit is None:
-                if not any(lo_ <= td <= hi_ for lo_, hi_ in unclear):
-                    s.false_alarms += 1
-                continue
-            # every pending true event the detection is within reach of is answered by
-            # it: the move ends once; the delay is the earliest's
-            s.hits += sum(1 for sp in pending if sp[0] <= td <= sp[1])
-            s.delays_ms.append((td - hit[2]) * 1e3)
-            end = td
-            break
-        s.truths += sum(1 for sp in spans if sp[0] <= end)
-        s.minutes += max(0.0, end - lo) / 60.0
+        _score_trace(trace, detectors, event, s)
     return s
+
+
+def _score_trace(
+    trace: RunTrace, detectors: Any, event: str, s: Score
+) -> tuple[list[float], list[float]]:
+    """Add one trace's figures to ``s``; returns the true event times it missed and the
+    times of its false alarms."""
+    win = window(trace, event)
+    if win is None:
+        return [], []
+    lo, hi = win
+    found = sorted(detectors.found(trace, event, lo, hi))
+    truths = [tt for tt in trace.truth[event] if lo - BEFORE_S <= tt <= hi]
+    due = trace.loss_from if event == "loss_of_object" else trace.truth[event]
+    due = [e for tt, e in zip(trace.truth[event], due, strict=True) if tt in truths]
+    spans = [
+        (min(tt - BEFORE_S, te), tt + WITHIN_S, tt) for tt, te in zip(truths, due, strict=True)
+    ]
+    end = hi
+    pending = list(spans)
+    unclear = trace.ignore.get(event, [])
+    answered: list[float] = []
+    false: list[float] = []
+    for td in found:
+        pending = [sp for sp in pending if sp[1] >= td]
+        hit = next((sp for sp in pending if sp[0] <= td <= sp[1]), None)
+        if hit is None:
+            if not any(lo_ <= td <= hi_ for lo_, hi_ in unclear):
+                s.false_alarms += 1
+                false.append(td)
+            continue
+        # every pending true event the detection is within reach of is answered by
+        # it: the move ends once; the delay is the earliest's
+        answered = [sp[2] for sp in pending if sp[0] <= td <= sp[1]]
+        s.hits += len(answered)
+        s.delays_ms.append((td - hit[2]) * 1e3)
+        end = td
+        break
+    counted = [sp[2] for sp in spans if sp[0] <= end]
+    s.truths += len(counted)
+    s.minutes += max(0.0, end - lo) / 60.0
+    return [tt for tt in counted if tt not in answered], false
 
 
 def physical_bounds(traces: Sequence[RunTrace]) -> dict[str, list[float]]:
@@ -410,6 +430,47 @@ def margin_bound(traces: Sequence[RunTrace]) -> dict[str, float]:
     )
     best = int(np.argmin(errors))
     return {"errors": int(errors[best]), "pushes": len(e) + len(n), "margin": float(margins[best])}
+
+
+def offset_hidden_losses(
+    traces: Sequence[RunTrace], detectors: Any, k_zero: float
+) -> dict[str, float]:
+    """How many of the losses of the object that ``detectors`` miss, and of their false
+    losses (as :func:`score` counts them), came where the reading was off the true force
+    by more than a rig can allow for. In contact nothing can see the zero: a lost part
+    reads as the reading's offset (the zero's drift, or a tip still settling after it
+    let go), and a light push through a zero that drifted down reads as none. The
+    offset (the reading less the true force, over 20 ms: from when a missed loss became
+    due, or before a false one) is too far when it exceeds ``k_zero`` times the stated
+    drift over the time in contact (a loss detector's allowance at ``k_zero`` sigma; a
+    wider one takes the dips of the pushing force for losses) plus twice the stated
+    noise of a 20 ms mean: up, for a miss; either way, for a false loss. Returns
+    ``missed`` and ``false``, and how many of each came through such an offset
+    (``missed_offset``, ``false_offset``), and ``k_zero``."""
+    out = {"missed": 0, "missed_offset": 0, "false": 0, "false_offset": 0}
+    for tr in traces:
+        missed, false = _score_trace(tr, detectors, "loss_of_object", Score())
+        n = max(1, round(20e-3 / float(tr.t[1] - tr.t[0])))
+
+        def error(k: int, tr: RunTrace = tr, n: int = n) -> tuple[float, float]:
+            """The reading's offset near sample k and what may be allowed for it (N):
+            the drift allowance plus twice the noise of an n-sample mean."""
+            span = slice(max(0, min(k, len(tr.t) - n)), min(len(tr.t), max(k, 0) + n))
+            e = float(np.mean(tr.zeroed[span] - tr.force_true[span]))
+            in_contact = max(0.0, float(tr.t[min(k, len(tr.t) - 1)]) - tr.truth["contact"][0])
+            drift = k_zero * tr.facts.drift_N_per_sqrt_s * math.sqrt(in_contact)
+            return e, drift + 2.0 * tr.facts.noise_rms_N / math.sqrt(n)
+
+        for tt in missed:
+            due = tr.loss_from[tr.truth["loss_of_object"].index(tt)]
+            e, allowed = error(int(np.searchsorted(tr.t, due)))
+            out["missed"] += 1
+            out["missed_offset"] += e > allowed
+        for td in false:
+            e, allowed = error(int(np.searchsorted(tr.t, td)) - n)
+            out["false"] += 1
+            out["false_offset"] += abs(e) > allowed
+    return {**out, "k_zero": k_zero}
 
 
 def _throughput(profile: Any, n: int = 1_000_000, block: int = 500) -> dict[str, float]:
@@ -533,12 +594,14 @@ def bench_detectors(
             cache=cache,
             jobs=jobs,
         )
-        r = _evaluate(traces, detector_sets(profile))
+        sets = detector_sets(profile)
+        r = _evaluate(traces, sets)
         bounds = physical_bounds(traces)
         r["bound_ms"] = {
             e: float(np.percentile(v, 95)) if v else math.nan for e, v in bounds.items()
         }
         r["margin_bound"] = margin_bound(traces)
+        r["offset_hidden_losses"] = offset_hidden_losses(traces, sets[BEST], _loss_k_zero(profile))
         r["aborted"] = sum(1 for tr in traces if tr.status == "aborted")
         r["traces"] = len(traces)
         r["truth_events"] = {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS}
@@ -557,6 +620,7 @@ def bench_detectors(
                 for k in (
                     "bound_ms",
                     "margin_bound",
+                    "offset_hidden_losses",
                     "aborted",
                     "traces",
                     "truth_events",
@@ -574,6 +638,14 @@ def bench_detectors(
     if throughput:
         out["throughput_samples_per_s"] = _throughput(profile)
     return out
+
+
+def _loss_k_zero(profile: Any) -> float:
+    """The drift allowance (sigma) of the profile's loss detector (2 without one)."""
+    for spec in profile.detectors.values():
+        if spec.event == "loss_of_object" and hasattr(spec, "k_zero"):
+            return float(spec.k_zero)
+    return 2.0
 
 
 def _default_profile() -> Any:
@@ -618,6 +690,16 @@ def _margin_line(mb: dict[str, float] | None) -> str:
     )
 
 
+def _hidden_line(h: dict[str, float] | None) -> str:
+    if not h or not (h["missed"] or h["false"]):
+        return ""
+    return (
+        f"; read through an offset past {h['k_zero']:g} sigma of the stated drift: "
+        f"{h['missed_offset']} of {h['missed']} missed losses, {h['false_offset']} of "
+        f"{h['false']} false ones"
+    )
+
+
 def format_report(report: dict[str, Any]) -> str:
     """Per condition every set's figures, then micropush's worst over the conditions
     and its bank's throughput."""
@@ -637,6 +719,7 @@ def format_report(report: dict[str, Any]) -> str:
             + ", ".join(f"{k} {v:.2f}" for k, v in d["bound_ms"].items())
             + (f"; obstacle p95 {ratio:.2f} x the paper's" if math.isfinite(ratio) else "")
             + _margin_line(d.get("margin_bound"))
+            + _hidden_line(d.get("offset_hidden_losses"))
         )
         lines += _rows(detectors, report["counts"][name])
     lines.append(

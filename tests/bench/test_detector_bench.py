@@ -18,6 +18,7 @@ from micropush.bench.detectors import (
     detector_sets,
     false_alarm_upper95,
     margin_bound,
+    offset_hidden_losses,
     physical_bounds,
     score,
     window,
@@ -254,3 +255,32 @@ def test_runs_are_cached_by_what_can_change_them(profile) -> None:  # type: igno
     slower = profile.model_copy(deep=True)
     slower.baseline.tau = 1.0
     assert key(slower) != key(profile)
+
+
+def test_offset_hidden_losses_count_misses_read_through_a_drifted_zero(profile, runs) -> None:  # type: ignore[no-untyped-def]
+    free = runs["free"]
+    own = detector_sets(profile)["micropush"]
+    assert free.loss_from
+    clean = offset_hidden_losses([free], own, 2.0)
+    assert clean == {"missed": 0, "missed_offset": 0, "false": 0, "false_offset": 0, "k_zero": 2.0}
+    # the same run read through a zero that drifted 0.5 uN during the contact: the lost
+    # part reads as 0.5 uN, more than the loss detector's release level plus twice the
+    # stated drift over a few seconds; the loss is missed, and the drift hid it
+    drifted = copy.deepcopy(free)
+    k0 = int(np.searchsorted(free.t, free.truth["contact"][0]))
+    drifted.force = free.force.copy()
+    drifted.force[k0:] += np.linspace(0.0, 0.5e-6, len(free.t) - k0)
+    t_in = free.loss_from[0] - free.truth["contact"][0]
+    assert 2.0 * free.facts.drift_N_per_sqrt_s * math.sqrt(t_in) < 0.2e-6
+    got = offset_hidden_losses([drifted], detector_sets(profile)["micropush"], 2.0)
+    assert got["missed"] == len(free.loss_from) and got["missed_offset"] == got["missed"]
+    # an allowance wide enough for that drift: still missed, but not by the drift
+    wide = offset_hidden_losses([drifted], detector_sets(profile)["micropush"], 1e3)
+    assert wide["missed"] == got["missed"] and wide["missed_offset"] == 0
+    # and a zero drifted down as far: the push reads as no force, a false loss early in
+    # the contact, which the drift explains
+    down = copy.deepcopy(free)
+    down.force = free.force.copy()
+    down.force[k0:] -= np.linspace(0.0, 5e-6, len(free.t) - k0)
+    early = offset_hidden_losses([down], detector_sets(profile)["micropush"], 2.0)
+    assert early["false"] >= 1 and early["false_offset"] == early["false"]
