@@ -112,20 +112,24 @@ def test_faults_and_stop_mask() -> None:
     ]
 
 
-def test_after_a_tare_the_filters_start_at_the_zero() -> None:
-    # a tare is taken at rest: the first sample after it is filtered like every other,
-    # so one sample that the filter takes to 0.9 of the touch level is no contact (taken
-    # raw, it would be 0.9 / a times the level)
+def stated_bank() -> DetectorBank:
+    """The default detectors on a sensor stated at 0.05 uN of noise (2 kHz, 8 N/m)."""
     from micropush.signals.context import SensorFacts
 
-    facts = SensorFacts(RATE_HZ, 0.05 * UN, 2000.0, 8.0, 0.01 * UN)
-    bank = DetectorBank(
+    return DetectorBank(
         list(build_detectors(default_detectors(), RATE_HZ).values()),
         RATE_HZ,
         force_limit=20 * UN,
         fault_stall=10e-3,
-        sensor=facts,
+        sensor=SensorFacts(RATE_HZ, 0.05 * UN, 2000.0, 8.0, 0.01 * UN),
     )
+
+
+def test_after_a_tare_the_filters_start_at_the_zero() -> None:
+    # a tare is taken at rest: the first sample after it is filtered like every other,
+    # so one sample that the filter takes to 0.9 of the touch level is no contact (taken
+    # raw, it would be 0.9 / a times the level)
+    bank = stated_bank()
     bank.tare(0.0, 0.05 * UN)
     bank.new_move(1.6e-3, 0.2e-3)
     contact = next(d for d in bank.detectors if d.event == "contact")
@@ -144,21 +148,11 @@ def test_after_a_tare_the_filters_start_at_the_zero() -> None:
 def test_a_tare_raises_the_levels_but_never_lowers_them_past_the_stated_noise() -> None:
     # a tare's MAD over a few hundred samples reads the noise low by chance; a contact
     # level from that reading would sit below its k sigma and fire in free air
-    from micropush.signals.context import SensorFacts
-
-    facts = SensorFacts(RATE_HZ, 0.05 * UN, 2000.0, 8.0, 0.01 * UN)
-
     def contact_level(noise: float) -> float:
-        bank = DetectorBank(
-            list(build_detectors(default_detectors(), RATE_HZ).values()),
-            RATE_HZ,
-            force_limit=20 * UN,
-            fault_stall=10e-3,
-            sensor=facts,
-        )
+        bank = stated_bank()
         bank.tare(0.0, noise)
         bank.new_move(1.6e-3, 0.2e-3)
-        assert bank.context.noise_N == max(noise, facts.noise_rms_N)
+        assert bank.context.noise_N == max(noise, 0.05 * UN)
         contact = next(d for d in bank.detectors if d.event == "contact")
         return float(contact.params[1])
 
