@@ -34,7 +34,8 @@ noise for good, and at the latest when the contact ends; a negative delay is a d
 in that interval. A missed loss, or a false one, that came where the reading was off the
 true force by more than the loss detector allows for (``offset_hidden_losses``: the
 zero's drift in a long contact, a tip still settling) read as a force no level can tell
-from a light push.
+from a light push. The release bound (``release_bound``, where the profile's detectors
+misjudge a loss) is the fewest pushes any one release rule misjudges, noise-free.
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ __all__ = [
     "margin_bound",
     "offset_hidden_losses",
     "physical_bounds",
+    "release_bound",
     "score",
     "window",
 ]
@@ -602,6 +604,9 @@ def bench_detectors(
         }
         r["margin_bound"] = margin_bound(traces)
         r["offset_hidden_losses"] = offset_hidden_losses(traces, sets[BEST], _loss_k_zero(profile))
+        own = r["counts"][BEST]["loss_of_object"]
+        misjudged = own["hits"] < own["truths"] or own["false_alarms"] > 0
+        r["release_bound"] = release_bound(traces) if misjudged else None
         r["aborted"] = sum(1 for tr in traces if tr.status == "aborted")
         r["traces"] = len(traces)
         r["truth_events"] = {e: sum(len(tr.truth[e]) for tr in traces) for e in EVENTS}
@@ -621,6 +626,7 @@ def bench_detectors(
                     "bound_ms",
                     "margin_bound",
                     "offset_hidden_losses",
+                    "release_bound",
                     "aborted",
                     "traces",
                     "truth_events",
@@ -638,6 +644,87 @@ def bench_detectors(
     if throughput:
         out["throughput_samples_per_s"] = _throughput(profile)
     return out
+
+
+class _Fires:
+    """A detector set that found the given times in each trace (by its id)."""
+
+    def __init__(self, times: dict[int, list[float]]) -> None:
+        self.times = times
+
+    def found(self, trace: RunTrace, event: str, lo: float, hi: float) -> list[float]:
+        return [t for t in self.times.get(id(trace), []) if lo <= t <= hi]
+
+
+def _release_fires(
+    t: np.ndarray, reading: np.ndarray, level: np.ndarray, travel: np.ndarray, hold: float
+) -> list[float]:
+    """When a noise-free release rule fires over the samples given (in contact at the
+    first): a loss once ``reading`` has stayed below ``level`` for ``hold`` of travel,
+    in contact again once it passes twice the level."""
+    below = reading < level
+    fires: list[float] = []
+    i, n = 0, len(t)
+    while i < n:
+        runs = np.flatnonzero(below[i:])
+        if not len(runs):
+            break
+        start = i + int(runs[0])
+        ends = np.flatnonzero(~below[start:])
+        end = start + int(ends[0]) if len(ends) else n
+        reach = int(np.searchsorted(travel, travel[start] + hold))
+        if reach >= end:
+            i = end
+            continue
+        fires.append(float(t[reach]))
+        back = np.flatnonzero(reading[reach:] > 2.0 * level[reach:])
+        if not len(back):
+            break
+        i = reach + int(back[0])
+    return fires
+
+
+def release_bound(traces: Sequence[RunTrace]) -> dict[str, float]:
+    """The fewest pushes that any one release rule misjudges as :func:`score` judges
+    losses of the object, noise-free: a loss when the reading (the true force plus the
+    reading's own offset, a 20 ms running median of the reading less the true force:
+    the zero's drift, a tip still settling) has stayed below ``level`` + ``k`` x the
+    stated drift x sqrt(time in contact) for ``hold`` of travel, and in contact again
+    above twice that. Over levels of 0-1 uN (by 0.05 uN), ``k`` of 0-3 and holds of
+    0.5-3 um. A
+    push is misjudged by a missed loss or any false one. Returns the fewest errors
+    (``errors``), of how many pushes (``pushes``), and the rule (``level_uN``, ``k``,
+    ``hold_um``)."""
+    from scipy.ndimage import median_filter
+
+    prepared = []
+    for tr in traces:
+        win = window(tr, "loss_of_object")
+        if win is None or not tr.truth["contact"]:
+            continue
+        n = max(1, round(20e-3 / float(tr.t[1] - tr.t[0])))
+        offset = median_filter(tr.zeroed - tr.force_true, size=n, mode="nearest")
+        sel = np.flatnonzero((tr.t >= win[0]) & (tr.t <= win[1]))
+        in_contact = np.sqrt(np.clip(tr.t[sel] - tr.truth["contact"][0], 0.0, None))
+        prepared.append((tr, tr.t[sel], (tr.force_true + offset)[sel], tr.travel[sel], in_contact))
+    best = {"errors": math.nan, "pushes": len(prepared), "level_uN": math.nan}
+    best.update(k=math.nan, hold_um=math.nan)
+    for hold in (0.5e-6, 1.5e-6, 3e-6):
+        for k in (0.0, 1.0, 2.0, 3.0):
+            for level in np.linspace(0.0, 1e-6, 21):
+                fires = {}
+                for tr, t, reading, travel, root in prepared:
+                    lv = level + k * tr.facts.drift_N_per_sqrt_s * root
+                    fires[id(tr)] = _release_fires(t, reading, lv, travel, hold)
+                found = _Fires(fires)
+                errors = 0
+                for tr, *_ in prepared:
+                    missed, false = _score_trace(tr, found, "loss_of_object", Score())
+                    errors += bool(missed or false)
+                if not errors >= best["errors"]:
+                    best = {"errors": errors, "pushes": len(prepared), "level_uN": level * 1e6}
+                    best.update(k=k, hold_um=hold * 1e6)
+    return best
 
 
 def _loss_k_zero(profile: Any) -> float:
@@ -700,6 +787,16 @@ def _hidden_line(h: dict[str, float] | None) -> str:
     )
 
 
+def _release_line(rb: dict[str, float] | None) -> str:
+    if not rb or not math.isfinite(rb["errors"]):
+        return ""
+    return (
+        f"; release bound: the best one release rule (below {rb['level_uN']:.2f} uN + "
+        f"{rb['k']:g} drift sigma for {rb['hold_um']:g} um) misjudges {rb['errors']} of "
+        f"{rb['pushes']} pushes"
+    )
+
+
 def format_report(report: dict[str, Any]) -> str:
     """Per condition every set's figures, then micropush's worst over the conditions
     and its bank's throughput."""
@@ -720,6 +817,7 @@ def format_report(report: dict[str, Any]) -> str:
             + (f"; obstacle p95 {ratio:.2f} x the paper's" if math.isfinite(ratio) else "")
             + _margin_line(d.get("margin_bound"))
             + _hidden_line(d.get("offset_hidden_losses"))
+            + _release_line(d.get("release_bound"))
         )
         lines += _rows(detectors, report["counts"][name])
     lines.append(

@@ -20,6 +20,7 @@ from micropush.bench.detectors import (
     margin_bound,
     offset_hidden_losses,
     physical_bounds,
+    release_bound,
     score,
     window,
 )
@@ -284,3 +285,25 @@ def test_offset_hidden_losses_count_misses_read_through_a_drifted_zero(profile, 
     down.force[k0:] -= np.linspace(0.0, 5e-6, len(free.t) - k0)
     early = offset_hidden_losses([down], detector_sets(profile)["micropush"], 2.0)
     assert early["false"] >= 1 and early["false_offset"] == early["false"]
+
+
+def test_release_bound_counts_what_no_one_release_rule_can_tell_apart(runs) -> None:  # type: ignore[no-untyped-def]
+    free, blocked = runs["free"], runs["obstacle"]
+    rb = release_bound([free, blocked])
+    assert rb["pushes"] == 2 and rb["errors"] == 0
+    # a push read through an offset of 0.6 uN from its touch on, so that its lost part
+    # reads 0.6 uN, and a push into the reference at a steady 0.3 uN: a rule
+    # low enough for the second misses the loss, one high enough for the loss takes the
+    # second push for one
+    lost = copy.deepcopy(free)
+    k = int(np.searchsorted(free.t, free.truth["contact"][0]))
+    lost.force = free.force.copy()
+    lost.force[k:] += 0.6e-6
+    light = copy.deepcopy(blocked)
+    k0 = int(np.searchsorted(blocked.t, blocked.truth["contact"][0]))
+    light.force, light.force_true = blocked.force.copy(), blocked.force_true.copy()
+    light.force[k0:] = blocked.zero[k0:] + 0.3e-6
+    light.force_true[k0:] = 0.3e-6
+    assert release_bound([lost, blocked])["errors"] == 0
+    assert release_bound([free, light])["errors"] == 0
+    assert release_bound([lost, light])["errors"] == 1
