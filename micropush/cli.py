@@ -106,6 +106,8 @@ def _run(args: argparse.Namespace) -> int:
     from micropush.report.progress import RunProgress
     from micropush.runtime.session import run_experiment
 
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(Issue("<argument>", 1, 1, "--seed", "expected a seed >= 0"))
     experiment, profile = load_run(args.file, args.profile)
     base = Path(args.file).resolve().parent
     out = Path(args.out) if args.out else None

@@ -132,6 +132,38 @@ def test_degenerate_polygon(
     assert validate(path, capsys) == [f"{path}:5:14: workpiece.shape.polygon: {message}"]
 
 
+@pytest.mark.parametrize("value", [".inf", "-.inf", ".nan"])
+@pytest.mark.parametrize(
+    ("group", "field"),
+    [("friction", "kinetic"), ("friction", "static_ratio"), ("field", "variation")],
+)
+def test_plain_numbers_must_be_finite(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], group: str, field: str, value: str
+) -> None:
+    path = experiment(tmp_path, insert={6: f"scene:\n  {group}:\n    {field}: {value}"})
+    assert validate(path, capsys) == [
+        f"{path}:9:{7 + len(field)}: scene.{group}.{field}: expected a finite number"
+    ]
+
+
+def test_negative_seed_in_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = experiment(tmp_path, insert={2: "seed: -1"})
+    assert validate(path, capsys) == [f"{path}:3:7: seed: must not be negative"]
+
+
+def test_negative_seed_on_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = experiment(tmp_path)
+    status = main(["run", str(path), "--seed", "-1", "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert status == 2
+    assert "Traceback" not in captured.out + captured.err
+    lines = (captured.out + captured.err).strip().splitlines()
+    assert lines == ["<argument>:1:1: --seed: expected a seed >= 0"]
+    assert not (tmp_path / "out").exists()
+
+
 def test_negative_stiffness(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "profile.yaml"
     path.write_text('name: stiff\nkind: simulated\npusher:\n  stiffness: "-8 N/m"\n')

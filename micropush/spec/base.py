@@ -1,8 +1,9 @@
 """The one base class of every spec model.
 
 Specs are plain data describing the YAML contract. Unknown keys are errors (a typo
-must never be silently ignored), and defaults are validated like input, so a
-default written as ``"500 um"`` is stored as ``0.0005`` (metres) like any value.
+must never be silently ignored), defaults are validated like input, so a default
+written as ``"500 um"`` is stored as ``0.0005`` (metres) like any value, and no plain
+number may be infinite or NaN (``.inf`` in YAML): no setting of a lab is.
 """
 
 from __future__ import annotations
@@ -13,10 +14,12 @@ __all__ = ["SpecModel"]
 
 
 class SpecModel(BaseModel):
-    """Base of all spec models: no unknown keys, validated defaults, aliases on output."""
+    """Base of all spec models: no unknown keys, validated defaults, finite numbers,
+    aliases on output."""
 
     model_config = ConfigDict(
         extra="forbid",
+        allow_inf_nan=False,
         validate_default=True,
         validate_by_name=True,
         validate_by_alias=True,

@@ -69,7 +69,7 @@ class ExperimentSpec(SpecModel):
     name: str
     description: str = ""
     profile: str = "simulated"
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0)] = 0
     workpiece: WorkpieceSpec
     scene: SceneSpec = Field(default_factory=SceneSpec)
     limits: LimitsSpec | None = None
