@@ -212,6 +212,12 @@ def _bench(args: argparse.Namespace) -> int:
         return _bench_detectors(args)
     from micropush.bench.sim import bench_sim
 
+    if args.runs < 1:
+        raise ConfigError(Issue("<argument>", 1, 1, "--runs", "expected at least 1 run"))
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(
+            Issue("<argument>", 1, 1, "--duration", "expected a finite number of seconds > 0")
+        )
     return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
 
 
@@ -394,6 +400,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     """Reproduce a paper result on the simulated profile and print its figures."""
     from micropush.bench.pushes import reproduce_forces
 
+    if args.seeds < 1:
+        raise ConfigError(Issue("<argument>", 1, 1, "--seeds", "expected at least 1 seed"))
     return _print_figures(reproduce_forces(seeds=args.seeds), args.json)
 
 

@@ -1,4 +1,5 @@
-"""Tests of ``micropush bench sim``: it runs and ends with a JSON line of figures."""
+"""Tests of ``micropush bench sim``: it runs and ends with a JSON line of figures; bench
+and reproduce arguments out of range are one located line."""
 
 from __future__ import annotations
 
@@ -36,3 +37,34 @@ def test_bench_sim_without_json_prints_no_json(capsys: pytest.CaptureFixture[str
 def test_bench_unknown_target_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "nosuch"]) == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (["bench", "sim", "--runs", "0"], "<argument>:1:1: --runs: expected at least 1 run"),
+        (
+            ["bench", "sim", "--duration", "nan"],
+            "<argument>:1:1: --duration: expected a finite number of seconds > 0",
+        ),
+        (
+            ["bench", "sim", "--duration", "-1"],
+            "<argument>:1:1: --duration: expected a finite number of seconds > 0",
+        ),
+        (
+            ["reproduce", "forces", "--seeds", "0"],
+            "<argument>:1:1: --seeds: expected at least 1 seed",
+        ),
+        (
+            ["bench", "detectors", "--seeds", "-3"],
+            "<argument>:1:1: --seeds: expected at least 1 seed",
+        ),
+    ],
+)
+def test_bench_arguments_out_of_range_are_one_line_and_exit_2(
+    capsys: pytest.CaptureFixture[str], args: list[str], line: str
+) -> None:
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    assert (out + err).strip().splitlines() == [line]
