@@ -111,10 +111,22 @@ def _run(args: argparse.Namespace) -> int:
     experiment, profile = load_run(args.file, args.profile)
     base = Path(args.file).resolve().parent
     out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise ConfigError(
+            Issue("<argument>", 1, 1, "--out", f"{out} is a file; expected a run directory")
+        )
     if out is not None and out.exists() and any(out.iterdir()):
         raise ConfigError(
             Issue("<argument>", 1, 1, "--out", f"{out} already exists and is not empty")
         )
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            reason = e.strerror or type(e).__name__
+            raise ConfigError(
+                Issue("<argument>", 1, 1, "--out", f"cannot create {out}: {reason}")
+            ) from None
     with RunProgress(experiment, enabled=not args.no_progress) as progress:
         result = run_experiment(
             experiment,

@@ -227,3 +227,44 @@ def test_empty_or_not_a_mapping(
 def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "absent.yaml"
     assert validate(path, capsys) == [f"{path}:1:1: file not found"]
+
+
+def test_out_naming_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = experiment(tmp_path)
+    afile = tmp_path / "afile"
+    afile.write_text("not a run\n")
+    status = main(["run", str(path), "--out", str(afile)])
+    captured = capsys.readouterr()
+    assert status == 2
+    assert (captured.out + captured.err).strip().splitlines() == [
+        f"<argument>:1:1: --out: {afile} is a file; expected a run directory"
+    ]
+    assert afile.read_text() == "not a run\n"
+
+
+def test_out_that_cannot_be_created(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = experiment(tmp_path)
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    status = main(["run", str(path), "--out", str(afile / "run")])
+    captured = capsys.readouterr()
+    assert status == 2
+    assert (captured.out + captured.err).strip().splitlines() == [
+        f"<argument>:1:1: --out: cannot create {afile / 'run'}: Not a directory"
+    ]
+
+
+def test_default_run_dir_that_cannot_be_created(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = experiment(tmp_path)
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "runs").write_text("")  # where the run directories would go
+    monkeypatch.chdir(work)
+    status = main(["run", str(path)])
+    captured = capsys.readouterr()
+    assert status == 2
+    (line,) = (captured.out + captured.err).strip().splitlines()
+    assert line.startswith("<argument>:1:1: --out: cannot create the run directory runs/bad-")
+    assert line.endswith(": Not a directory; name one with --out")

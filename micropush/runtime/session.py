@@ -76,14 +76,30 @@ class TruthRelay:
 
 
 def default_run_dir(experiment_name: str, seed: int, root: Path = Path("runs")) -> Path:
-    """``runs/<experiment>-<UTC timestamp>-seed<N>``, made unique with a suffix."""
+    """``runs/<experiment>-<UTC timestamp>-seed<N>``, made unique with a suffix and
+    claimed by creating it: two runs of the same experiment and seed started in the
+    same second, in two processes, each get their own."""
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%d-%H%M%S")
     base = root / f"{experiment_name}-{stamp}-seed{seed}"
     candidate, k = base, 1
-    while candidate.exists():
-        k += 1
-        candidate = Path(f"{base}-{k}")
-    return candidate
+    while True:
+        try:
+            candidate.mkdir(parents=True)
+            return candidate
+        except FileExistsError:
+            k += 1
+            candidate = Path(f"{base}-{k}")
+        except OSError as e:
+            reason = e.strerror or type(e).__name__
+            raise ConfigError(
+                Issue(
+                    "<argument>",
+                    1,
+                    1,
+                    "--out",
+                    f"cannot create the run directory {candidate}: {reason}; name one with --out",
+                )
+            ) from None
 
 
 def check_capabilities(
@@ -133,7 +149,12 @@ def run_experiment(
     check_capabilities(experiment, profile, resolve_macro)
     run_dir = out_dir or default_run_dir(experiment.name, seed)
     truth = TruthRelay()
-    rig = make_rig(profile, experiment, seed, truth=truth)
+    try:
+        rig = make_rig(profile, experiment, seed, truth=truth)
+    except BaseException:
+        if out_dir is None:
+            run_dir.rmdir()  # claimed above and still empty: no run began
+        raise
     if not truth.channels and notice is not None:
         notice(f"the experiment's scene is simulation truth; rig {rig.name!r} ignores it")
     limits = _limits(experiment, profile)

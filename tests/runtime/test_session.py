@@ -142,3 +142,17 @@ def test_max_force_is_the_largest_tared_force(tmp_path: Path) -> None:
     first = tares[0]["sample"]
     tared_max = float(np.max(np.abs(force[first + 1 :] - zero[first + 1 :])))
     assert s.max_force_uN == pytest.approx(tared_max * 1e6, rel=1e-9)
+
+
+def test_default_run_dirs_started_together_never_collide(tmp_path: Path) -> None:
+    # runs of the same experiment and seed in the same second, in parallel: each claims
+    # its own directory by creating it
+    import multiprocessing
+
+    from micropush.runtime.session import default_run_dir
+
+    with multiprocessing.get_context("fork").Pool(4) as pool:
+        dirs = pool.starmap(default_run_dir, [("same", 1, tmp_path)] * 16)
+    assert len(set(dirs)) == 16
+    assert all(Path(d).is_dir() and not any(Path(d).iterdir()) for d in dirs)
+    assert len({Path(d).name.split("-seed1")[0] for d in dirs}) <= 2  # one stamp or two
