@@ -95,6 +95,11 @@ DIMENSIONS: dict[str, _Kind] = {
 _ANGLE_UNITS = frozenset({"radian", "degree", "arcminute", "arcsecond", "turn", "revolution"})
 
 _SQRT = re.compile(r"sqrt\(\s*([^()]+?)\s*\)")
+#: A number (or a parenthesised number) raised to a power: ``9**9**9 uN`` would be
+#: evaluated exactly, for ever; units may be raised to powers, numbers may not.
+_NUMERIC_POWER = re.compile(r"(\d|\.|\(\s*[-+\d.eE\s*/]*\))\s*(\*\*|\^)")
+#: The longest quantity text read: no setting a lab writes comes near it.
+MAX_QUANTITY_CHARS = 100
 
 
 class UnitError(MicropushError, ValueError):
@@ -143,6 +148,10 @@ def parse_quantity(value: object, dimension: Dimension) -> float:
     wanted = f'{kind.noun} with a unit, e.g. "{kind.example}"'
     if not isinstance(value, str):
         raise UnitError(f"expected {wanted}")
+    if len(value) > MAX_QUANTITY_CHARS:
+        raise UnitError(f"expected {wanted}; got {len(value)} characters")
+    if _NUMERIC_POWER.search(value):
+        raise UnitError(f'expected {wanted}; "{value}" raises a number to a power')
     text = _SQRT.sub(r"(\1)**0.5", value.strip().replace("µ", "u").replace("μ", "u"))
     if not text:
         raise UnitError(f"expected {wanted}")

@@ -14,6 +14,7 @@ from micropush.units import (
     ForceNoiseDensity,
     Length,
     UnitError,
+    parse_quantity,
     to_si,
     ureg,
 )
@@ -108,3 +109,19 @@ def test_json_round_trip_and_schema() -> None:
     assert schema["type"] == "string"
     assert schema["examples"] == ["500 um"]
     assert "m" in schema["description"]
+
+
+@pytest.mark.parametrize("text", ["9**9**9 uN", "2^99999999 uN", "(10)**99999 uN", "3 ** 4 uN"])
+def test_a_number_raised_to_a_power_is_refused_at_once(text: str) -> None:
+    with pytest.raises(UnitError, match="raises a number to a power"):
+        parse_quantity(text, "force")
+
+
+def test_units_may_still_be_raised_to_powers() -> None:
+    assert parse_quantity("2 m/s**2", "acceleration") == 2.0
+    assert parse_quantity("0.01 uN/sqrt(s)", "force_noise_density") == pytest.approx(1e-8)
+
+
+def test_an_overlong_quantity_is_refused() -> None:
+    with pytest.raises(UnitError, match="characters"):
+        parse_quantity("1" + " " * 200 + "uN", "force")
