@@ -721,7 +721,7 @@ def release_bound(traces: Sequence[RunTrace]) -> dict[str, float]:
                 for tr, *_ in prepared:
                     missed, false = _score_trace(tr, found, "loss_of_object", Score())
                     errors += bool(missed or false)
-                if not errors >= best["errors"]:
+                if math.isnan(best["errors"]) or errors < best["errors"]:
                     best = {"errors": errors, "pushes": len(prepared), "level_uN": level * 1e6}
                     best.update(k=k, hold_um=hold * 1e6)
     return best
