@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -103,21 +104,23 @@ def _run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from micropush.loader import load_run, resolve_macro
+    from micropush.report.compile_notice import compile_notice
     from micropush.report.progress import RunProgress
+    from micropush.runtime.interrupt import catch_signals
     from micropush.runtime.session import run_experiment
 
     if args.seed is not None and args.seed < 0:
-        raise ConfigError(Issue("<argument>", 1, 1, "--seed", "expected a seed >= 0"))
+        raise ConfigError(Issue("command line", 0, 0, "--seed", "expected a seed >= 0"))
     experiment, profile = load_run(args.file, args.profile)
     base = Path(args.file).resolve().parent
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise ConfigError(
-            Issue("<argument>", 1, 1, "--out", f"{out} is a file; expected a run directory")
+            Issue("command line", 0, 0, "--out", f"{out} is a file; expected a run directory")
         )
     if out is not None and out.exists() and any(out.iterdir()):
         raise ConfigError(
-            Issue("<argument>", 1, 1, "--out", f"{out} already exists and is not empty")
+            Issue("command line", 0, 0, "--out", f"{out} already exists and is not empty")
         )
     if out is not None:
         try:
@@ -125,9 +128,13 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as e:
             reason = e.strerror or type(e).__name__
             raise ConfigError(
-                Issue("<argument>", 1, 1, "--out", f"cannot create {out}: {reason}")
+                Issue("command line", 0, 0, "--out", f"cannot create {out}: {reason}")
             ) from None
-    with RunProgress(experiment, enabled=not args.no_progress) as progress:
+    with (
+        catch_signals() as stop,
+        RunProgress(experiment, enabled=not args.no_progress) as progress,
+        compile_notice(progress.notice),
+    ):
         result = run_experiment(
             experiment,
             profile,
@@ -135,7 +142,8 @@ def _run(args: argparse.Namespace) -> int:
             seed=args.seed,
             out_dir=out,
             on_block=progress.update,
-            notice=lambda msg: print(f"notice: {msg}", file=sys.stderr),
+            notice=progress.notice,
+            stop=stop,
         )
     s = result.summary
     p = s.final_pose
@@ -148,6 +156,10 @@ def _run(args: argparse.Namespace) -> int:
         f"{s.status}: {s.reason}; {pose}; max force {s.max_force_uN:.2f} uN "
         f"(limit {s.force_limit_uN:.1f} uN) -> {result.run_dir}"
     )
+    if result.record_error:
+        print(f"error: no summary.json: {result.record_error}", file=sys.stderr)
+    if stop.requested and s.status == "aborted":
+        return stop.exit_status
     return EXIT_OK if s.status == "succeeded" else EXIT_ERROR
 
 
@@ -155,7 +167,11 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["sim", "detectors", "stops"], help="what to measure")
+    parser.add_argument(
+        "what",
+        choices=["sim", "detectors", "stops", "interrupt", "diskfull", "fuzz"],
+        help="what to measure",
+    )
     parser.add_argument(
         "--seeds",
         type=int,
@@ -202,7 +218,16 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
     )
-    parser.add_argument("--runs", type=int, default=5, help="timed runs (median reported)")
+    parser.add_argument(
+        "--runs",
+        type=int,
+        default=None,
+        help="sim: timed runs, median reported (default 5); interrupt: signalled runs "
+        "(default 50); diskfull: runs on a disk that fills (default 10)",
+    )
+    parser.add_argument(
+        "--n", type=int, default=1000, help="fuzz: mutated inputs to try (default 1000)"
+    )
     parser.add_argument(
         "--duration", type=float, default=10.0, metavar="S", help="virtual seconds per run"
     )
@@ -211,7 +236,7 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
 def _bench(args: argparse.Namespace) -> int:
     """Measure performance figures; see micropush.bench."""
     if args.seeds is not None and args.seeds < 1:
-        raise ConfigError(Issue("<argument>", 1, 1, "--seeds", "expected at least 1 seed"))
+        raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
     if args.what == "stops":
         from micropush.bench.stops import bench_stops, format_stops, public
 
@@ -222,28 +247,76 @@ def _bench(args: argparse.Namespace) -> int:
         return EXIT_OK
     if args.what == "detectors":
         return _bench_detectors(args)
+    if args.runs is not None and args.runs < 1:
+        raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 1 run"))
+    if args.what in ("interrupt", "diskfull"):
+        return _bench_faults(args)
+    if args.what == "fuzz":
+        return _bench_fuzz(args)
     from micropush.bench.sim import bench_sim
 
+    args.runs = args.runs or 5
     if args.runs < 1:
-        raise ConfigError(Issue("<argument>", 1, 1, "--runs", "expected at least 1 run"))
+        raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 1 run"))
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError(
-            Issue("<argument>", 1, 1, "--duration", "expected a finite number of seconds > 0")
+            Issue("command line", 0, 0, "--duration", "expected a finite number of seconds > 0")
         )
     return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
 
 
+def _bench_faults(args: argparse.Namespace) -> int:
+    from micropush.bench.faults import bench_disk_full, bench_interrupt
+
+    def show(trial: dict[str, object]) -> None:
+        verdict = "ok  " if trial["passed"] else "FAIL"
+        rest = {k: v for k, v in trial.items() if k != "passed"}
+        print(f"{verdict} {json.dumps(_finite(rest))}", flush=True)
+
+    first = args.first_seed or 0
+    if args.what == "interrupt":
+        figures = bench_interrupt(runs=args.runs or 50, seed=first, on_trial=show)
+    else:
+        figures = bench_disk_full(runs=args.runs or 10, seed=first, on_trial=show)
+    failures = figures.pop("failures")
+    _print_figures(figures, False)
+    if args.json:
+        print(json.dumps(_finite({**figures, "failures": failures}), allow_nan=False))
+    return EXIT_OK
+
+
+def _bench_fuzz(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from micropush.bench.fuzz import Verdict, bench_fuzz
+
+    if args.n < 1:
+        raise ConfigError(Issue("command line", 0, 0, "--n", "expected at least 1 input"))
+    keep = Path(args.cache) if args.cache else None
+
+    def failed(source: Path, data: bytes, verdict: Verdict) -> None:
+        lines = verdict.output.strip().splitlines()
+        last = [ln for ln in lines if "internal error" in ln or "Traceback" in ln] or lines[-1:]
+        last = last or [""]
+        print(f"FAIL {source.name}: exit {verdict.status}, {verdict.seconds:.2f} s: {last[0]}")
+        if keep is not None:
+            keep.mkdir(parents=True, exist_ok=True)
+            (keep / f"{len(list(keep.iterdir())):05d}-{source.name}").write_bytes(data)
+
+    figures = bench_fuzz(n=args.n, seed=args.first_seed or 0, on_failure=failed)
+    return _print_figures(figures, args.json)
+
+
 def _bench_detectors(args: argparse.Namespace) -> int:
-    import os
     from pathlib import Path
 
     from micropush.bench.detectors import SCORING_SEED, bench_detectors, format_report
     from micropush.bench.traces import CONDITIONS, condition
 
     if not (math.isfinite(args.free_air) and args.free_air >= 0):
-        raise ConfigError(Issue("<argument>", 1, 1, "--free-air", "expected seconds >= 0"))
+        raise ConfigError(Issue("command line", 0, 0, "--free-air", "expected seconds >= 0"))
     if args.jobs is not None and args.jobs < 1:
-        raise ConfigError(Issue("<argument>", 1, 1, "--jobs", "expected at least 1"))
+        raise ConfigError(Issue("command line", 0, 0, "--jobs", "expected at least 1"))
     jobs = args.jobs or os.cpu_count() or 1
     cache = Path(args.cache) if args.cache else None
     if args.tune_page_hinkley:
@@ -278,7 +351,7 @@ def _bench_detectors(args: argparse.Namespace) -> int:
         names = [n for text in args.conditions for n in _split_conditions(text)]
         if not names:
             raise ConfigError(
-                Issue("<argument>", 1, 1, "--conditions", "expected at least one condition")
+                Issue("command line", 0, 0, "--conditions", "expected at least one condition")
             )
         chosen = [condition(n) for n in names]
     report = bench_detectors(
@@ -354,7 +427,7 @@ def _quantity_option(text: str, dimension: str, option: str) -> float:
     try:
         return parse_quantity(text, dimension)  # type: ignore[arg-type]
     except UnitError as e:
-        raise ConfigError(Issue("<argument>", 1, 1, option, str(e))) from None
+        raise ConfigError(Issue("command line", 0, 0, option, str(e))) from None
 
 
 def _detect(args: argparse.Namespace) -> int:
@@ -413,7 +486,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     from micropush.bench.pushes import reproduce_forces
 
     if args.seeds < 1:
-        raise ConfigError(Issue("<argument>", 1, 1, "--seeds", "expected at least 1 seed"))
+        raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
     return _print_figures(reproduce_forces(seeds=args.seeds), args.json)
 
 
@@ -429,8 +502,18 @@ def _plot_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _plot(args: argparse.Namespace) -> int:
     """Plot a run directory: force.png, path.png and (simulator) pose.png."""
-    from micropush.report.plot import plot_run
+    from pathlib import Path
 
+    from micropush.report.plot import plot_run
+    from micropush.report.summary import SIGNALS_FILE, SUMMARY_FILE
+
+    run_dir = Path(args.run_dir)
+    if (run_dir / SIGNALS_FILE).is_file() and not (run_dir / SUMMARY_FILE).is_file():
+        print(
+            f"notice: {run_dir} has no {SUMMARY_FILE}: the run crashed or is still going; "
+            "plotting its record up to the last flush",
+            file=sys.stderr,
+        )
     for path in plot_run(args.run_dir, args.out):
         print(path)
     return EXIT_OK
@@ -495,7 +578,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_CONFIG
     try:
-        return handler(args)
+        status = handler(args)
     except MicropushError as e:
         if args.debug:
             traceback.print_exc()
@@ -510,3 +593,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"internal error: {type(e).__name__}: {e}", file=sys.stderr)
         print("rerun with --debug for a traceback", file=sys.stderr)
         return EXIT_INTERNAL
+    _exit_now_if_hdf5_failed(status)
+    return status
+
+
+def _exit_now_if_hdf5_failed(status: int) -> None:
+    """End the process at once after an HDF5 write failed (see
+    :func:`micropush.runtime.recorder.left_unclean`): its broken file must not be freed
+    at interpreter exit."""
+    from micropush.runtime.recorder import left_unclean
+
+    if left_unclean():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)

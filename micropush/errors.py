@@ -10,6 +10,7 @@ Every error micropush raises on purpose derives from :class:`MicropushError`::
     │   ├── ConnectionFailed   devices of a rig could not be reached (all of them named)
     │   └── SafetyViolation    a force or travel limit was (or would be) exceeded
     └── RunError               the runtime could not carry out an experiment
+        └── RecordError        the run record could not be written (a full disk)
 """
 
 from __future__ import annotations
@@ -23,7 +24,11 @@ class MicropushError(Exception):
 
 @dataclass(frozen=True)
 class Issue:
-    """One located problem in a YAML file: where it is, which field, what was expected."""
+    """One located problem in a YAML file: where it is, which field, what was expected.
+
+    A problem that is not in a file (a command-line option) has line 0 and prints as
+    ``command line: --seed: expected a seed >= 0``.
+    """
 
     file: str
     line: int
@@ -32,7 +37,7 @@ class Issue:
     message: str
 
     def __str__(self) -> str:
-        where = f"{self.file}:{self.line}:{self.column}"
+        where = f"{self.file}:{self.line}:{self.column}" if self.line > 0 else self.file
         if self.field:
             return f"{where}: {self.field}: {self.message}"
         return f"{where}: {self.message}"
@@ -77,3 +82,7 @@ class SafetyViolation(HardwareError):
 
 class RunError(MicropushError):
     """The runtime could not carry out the experiment."""
+
+
+class RecordError(RunError):
+    """A file of the run record could not be written: a full disk, a lost drive."""

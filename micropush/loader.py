@@ -109,28 +109,137 @@ def _whole_file(file: str, text: str) -> ConfigError:
     return ConfigError(Issue(file, 1, 1, "", text))
 
 
+#: Limits on what a YAML file may hold: its size in bytes, the depth of its nesting and
+#: the number of values it expands to (with every alias expanded).
+MAX_FILE_BYTES = 1_000_000
+MAX_DEPTH = 32
+MAX_VALUES = 100_000
+
+
 def _read_text(path: FsPath, file: str) -> str:
     if not path.exists():
         raise _whole_file(file, "file not found")
     if path.is_dir():
         raise _whole_file(file, "is a directory, not a YAML file")
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise _whole_file(
+                file,
+                f"file is {size / 1e6:.1f} MB; a micropush YAML file is at most "
+                f"{MAX_FILE_BYTES / 1e6:g} MB",
+            )
         raw = path.read_bytes()
     except OSError as e:
         raise _whole_file(file, f"cannot read file: {e.strerror}") from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise _whole_file(
+            file, "the file is UTF-16 (it starts with a UTF-16 byte-order mark); save it as UTF-8"
+        )
+    if b"\x00" in raw:
+        line, column = _position(raw, raw.index(b"\x00"))
+        half = max(1, len(raw) // 2)
+        utf16 = max(raw[0::2].count(0), raw[1::2].count(0)) > 0.4 * half
+        text = (
+            "a NUL byte: UTF-16 without a byte-order mark? save it as UTF-8"
+            if utf16
+            else "not a YAML file: binary content (a NUL byte)"
+        )
+        raise ConfigError(Issue(file, line, column, "", text))
     try:
         text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise _whole_file(file, "not a YAML file: binary content") from None
-    if "\x00" in text:
-        raise _whole_file(file, "not a YAML file: binary content")
+    except UnicodeDecodeError as e:
+        line, column = _position(raw, e.start)
+        raise ConfigError(
+            Issue(
+                file,
+                line,
+                column,
+                "",
+                f"not UTF-8: byte 0x{raw[e.start]:02x} (a Latin-1 or Windows-1252 file? "
+                "save it as UTF-8)",
+            )
+        ) from None
     if not text.strip():
         raise _whole_file(file, "file is empty")
     return text
 
 
+def _position(raw: bytes | str, offset: int) -> tuple[int, int]:
+    """1-based (line, column) of ``offset`` in ``raw``."""
+    newline = b"\n" if isinstance(raw, bytes) else "\n"
+    line = raw.count(newline, 0, offset) + 1  # type: ignore[arg-type]
+    start = raw.rfind(newline, 0, offset) + 1  # type: ignore[arg-type]
+    return line, offset - start + 1
+
+
+def _check_shape(text: str, file: str) -> None:
+    """Refuse, before anything is built, a document nested deeper than :data:`MAX_DEPTH`
+    or expanding to more than :data:`MAX_VALUES` values (an alias bomb), at the place it
+    goes too far. Reads YAML's event stream, which needs no recursion."""
+    sizes: list[int] = [0]
+    anchors_at: list[str | None] = []
+    anchored: dict[str, int] = {}
+    total = 0
+    for ev in yaml.parse(text, Loader=_Loader):
+        grew = 0
+        if isinstance(ev, yaml.ScalarEvent):
+            grew = 1
+            if ev.anchor:
+                anchored[ev.anchor] = 1
+        elif isinstance(ev, yaml.AliasEvent):
+            grew = anchored.get(ev.anchor, 1)
+        elif isinstance(ev, yaml.CollectionStartEvent):
+            if len(sizes) > MAX_DEPTH:
+                mark = ev.start_mark
+                raise ConfigError(
+                    Issue(
+                        file,
+                        mark.line + 1,
+                        mark.column + 1,
+                        "",
+                        f"nested more than {MAX_DEPTH} levels deep",
+                    )
+                )
+            sizes.append(1)
+            anchors_at.append(ev.anchor)
+            total += 1
+        elif isinstance(ev, yaml.CollectionEndEvent):
+            size = sizes.pop()
+            anchor = anchors_at.pop()
+            if anchor:
+                anchored[anchor] = size
+            sizes[-1] += size
+        if grew:
+            sizes[-1] += grew
+            total += grew
+        if total > MAX_VALUES:
+            mark = ev.start_mark
+            raise ConfigError(
+                Issue(
+                    file,
+                    mark.line + 1,
+                    mark.column + 1,
+                    "",
+                    f"expands to more than {MAX_VALUES} values (aliases of aliases?)",
+                )
+            )
+
+
 def _compose(text: str, file: str) -> Node | None:
-    loader = _Loader(text)
+    try:
+        _check_shape(text, file)
+        loader = _Loader(text)
+    except yaml.reader.ReaderError as e:
+        line, column = _position(text, e.position)
+        raise ConfigError(
+            Issue(file, line, column, "", f"a character YAML does not allow: {e.character!r}")
+        ) from None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        line, column = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+        problem = e.problem or e.context or "cannot parse"
+        raise ConfigError(Issue(file, line, column, "", f"invalid YAML: {problem}")) from None
     try:
         return loader.get_single_node()
     except yaml.MarkedYAMLError as e:
@@ -313,8 +422,10 @@ class _Origin:
     file: str = "<argument>"
 
     def error(self, text: str) -> ResolutionError:
+        if self.doc is None and self.file.startswith("--"):
+            return ResolutionError(Issue("command line", 0, 0, self.file, text))
         if self.doc is None:
-            return ResolutionError(Issue(self.file, 1, 1, dotted(self.path), text))
+            return ResolutionError(Issue(self.file, 0, 0, dotted(self.path), text))
         return ResolutionError(self.doc.issue(self.path, text))
 
 
@@ -424,7 +535,36 @@ class _Resolver:
 # ---------------------------------------------------------------- public API
 
 
+_NOUNS: dict[str, str] = {
+    "experiment": "an experiment",
+    "macro": "a macro",
+    "profile": "a hardware profile",
+}
+_MARKS: tuple[tuple[str, str], ...] = (
+    ("run", "experiment"),
+    ("states", "macro"),
+    ("kind", "profile"),
+)
+
+
+def _check_kind(doc: Document, wanted: Kind) -> None:
+    """Refuse, in one line, a file of another kind than ``wanted`` (an experiment given
+    as a profile), rather than list the fields it lacks."""
+    has = [(key, kind) for key, kind in _MARKS if key in doc.data]
+    if not has or any(kind == wanted for _, kind in has):
+        return
+    key, kind = has[0]
+    raise ConfigError(
+        doc.issue(
+            (key,),
+            f"this file is {_NOUNS[kind]} (it has '{key}:'), not {_NOUNS[wanted]}",
+            key=True,
+        )
+    )
+
+
 def _experiment(doc: Document, profile: ProfileSpec | None = None) -> ExperimentSpec:
+    _check_kind(doc, "experiment")
     spec = _validate(doc, ExperimentSpec)
     own = _profile_at(spec.profile, _Origin(doc, ("profile",)))
     resolver = _Resolver()
@@ -457,6 +597,7 @@ def _check_capabilities(
 
 
 def _macro(doc: Document) -> MacroSpec:
+    _check_kind(doc, "macro")
     spec = _validate(doc, MacroSpec)
     _Resolver().machine(doc, (), spec.machine(), (doc.path,))
     return spec
@@ -465,6 +606,7 @@ def _macro(doc: Document) -> MacroSpec:
 def _profile(doc: Document) -> ProfileSpec:
     """Validate a profile against the spec model of its ``kind``; a kind whose backend
     is not installed is refused here, as ``run`` would refuse it."""
+    _check_kind(doc, "profile")
     kind = doc.data.get("kind")
     known = ", ".join(kinds())
     if not isinstance(kind, str):

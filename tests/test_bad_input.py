@@ -160,7 +160,7 @@ def test_negative_seed_on_the_command_line(
     assert status == 2
     assert "Traceback" not in captured.out + captured.err
     lines = (captured.out + captured.err).strip().splitlines()
-    assert lines == ["<argument>:1:1: --seed: expected a seed >= 0"]
+    assert lines == ["command line: --seed: expected a seed >= 0"]
     assert not (tmp_path / "out").exists()
 
 
@@ -203,8 +203,14 @@ def test_yaml_syntax_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 def test_not_yaml(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "noise.yaml"
-    path.write_bytes(random.Random(4).randbytes(512))
-    assert validate(path, capsys) == [f"{path}:1:1: not a YAML file: binary content"]
+    data = random.Random(4).randbytes(512)
+    path.write_bytes(data)
+    nul = data.index(0)
+    line = data.count(b"\n", 0, nul) + 1
+    column = nul - (data.rfind(b"\n", 0, nul) + 1) + 1
+    assert validate(path, capsys) == [
+        f"{path}:{line}:{column}: not a YAML file: binary content (a NUL byte)"
+    ]
 
 
 @pytest.mark.parametrize(
@@ -237,7 +243,7 @@ def test_out_naming_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     captured = capsys.readouterr()
     assert status == 2
     assert (captured.out + captured.err).strip().splitlines() == [
-        f"<argument>:1:1: --out: {afile} is a file; expected a run directory"
+        f"command line: --out: {afile} is a file; expected a run directory"
     ]
     assert afile.read_text() == "not a run\n"
 
@@ -250,7 +256,7 @@ def test_out_that_cannot_be_created(tmp_path: Path, capsys: pytest.CaptureFixtur
     captured = capsys.readouterr()
     assert status == 2
     assert (captured.out + captured.err).strip().splitlines() == [
-        f"<argument>:1:1: --out: cannot create {afile / 'run'}: Not a directory"
+        f"command line: --out: cannot create {afile / 'run'}: Not a directory"
     ]
 
 
@@ -266,5 +272,5 @@ def test_default_run_dir_that_cannot_be_created(
     captured = capsys.readouterr()
     assert status == 2
     (line,) = (captured.out + captured.err).strip().splitlines()
-    assert line.startswith("<argument>:1:1: --out: cannot create the run directory runs/bad-")
+    assert line.startswith("command line: --out: cannot create the run directory runs/bad-")
     assert line.endswith(": Not a directory; name one with --out")

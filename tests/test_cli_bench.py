@@ -42,22 +42,22 @@ def test_bench_unknown_target_is_a_usage_error(capsys: pytest.CaptureFixture[str
 @pytest.mark.parametrize(
     ("args", "line"),
     [
-        (["bench", "sim", "--runs", "0"], "<argument>:1:1: --runs: expected at least 1 run"),
+        (["bench", "sim", "--runs", "0"], "command line: --runs: expected at least 1 run"),
         (
             ["bench", "sim", "--duration", "nan"],
-            "<argument>:1:1: --duration: expected a finite number of seconds > 0",
+            "command line: --duration: expected a finite number of seconds > 0",
         ),
         (
             ["bench", "sim", "--duration", "-1"],
-            "<argument>:1:1: --duration: expected a finite number of seconds > 0",
+            "command line: --duration: expected a finite number of seconds > 0",
         ),
         (
             ["reproduce", "forces", "--seeds", "0"],
-            "<argument>:1:1: --seeds: expected at least 1 seed",
+            "command line: --seeds: expected at least 1 seed",
         ),
         (
             ["bench", "detectors", "--seeds", "-3"],
-            "<argument>:1:1: --seeds: expected at least 1 seed",
+            "command line: --seeds: expected at least 1 seed",
         ),
     ],
 )

@@ -210,7 +210,7 @@ def test_resolve_unknown_names_list_builtins() -> None:
     with pytest.raises(ResolutionError) as e:
         resolve_profile("nosuch")
     assert str(e.value) == (
-        "<argument>:1:1: profile: unknown profile 'nosuch'; built-in profiles: simulated"
+        "<argument>: profile: unknown profile 'nosuch'; built-in profiles: simulated"
         " (or a path to a .yaml file)"
     )
     with pytest.raises(ResolutionError, match="approach_push_retract"):

@@ -582,9 +582,9 @@ def bench_detectors(
     the figures (see the module docstring)."""
     chosen = list(conditions) if conditions is not None else [CONDITIONS["default"]]
     if not chosen:
-        raise ConfigError(Issue("<argument>", 1, 1, "--conditions", "expected at least one"))
+        raise ConfigError(Issue("command line", 0, 0, "--conditions", "expected at least one"))
     if seeds < 1:
-        raise ConfigError(Issue("<argument>", 1, 1, "--seeds", "expected at least 1 seed"))
+        raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
     profile = profile or _default_profile()
     per: dict[str, dict[str, Any]] = {}
     for cond in chosen:

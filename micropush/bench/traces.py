@@ -138,7 +138,7 @@ CONDITIONS: dict[str, Condition] = {
 
 
 def _bad(field: str, message: str) -> ConfigError:
-    return ConfigError(Issue("<argument>", 1, 1, field, message))
+    return ConfigError(Issue("command line", 0, 0, field, message))
 
 
 #: What a condition written out (``noise=3,speed=0.05 mm/s``) may set: factors are plain

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -42,6 +43,7 @@ from micropush.report.summary import (
     SIGNALS_FILE,
     SUMMARY_FILE,
     Summary,
+    committed_rows,
     open_signals,
     read_events,
     read_frames,
@@ -180,14 +182,13 @@ def load_run(run_dir: Path | str) -> RunRecord:
             the plots expect.
     """
     run_dir = Path(run_dir)
-    missing = [name for name in (SUMMARY_FILE, SIGNALS_FILE) if not (run_dir / name).is_file()]
-    if missing:
+    if not (run_dir / SIGNALS_FILE).is_file():
+        missing = [n for n in (SUMMARY_FILE, SIGNALS_FILE) if not (run_dir / n).is_file()]
         raise ConfigError(
             Issue(
-                str(run_dir), 1, 1, "RUN_DIR", f"not a run directory: no {' and no '.join(missing)}"
+                str(run_dir), 0, 0, "RUN_DIR", f"not a run directory: no {' and no '.join(missing)}"
             )
         )
-    summary = read_summary(run_dir)
     signals = _read_group(run_dir, "samples", _UNITS)
     if "t" not in signals or "force" not in signals:
         raise RunError(f"{run_dir / SIGNALS_FILE}: no /samples/t or /samples/force")
@@ -195,7 +196,11 @@ def load_run(run_dir: Path | str) -> RunRecord:
     frames = read_frames(run_dir)
     if frames:
         _read_group(run_dir, "frames", _FRAME_UNITS)  # unit check only
-    experiment, _profile = read_resolved(run_dir)
+    experiment, profile = read_resolved(run_dir)
+    if (run_dir / SUMMARY_FILE).is_file():
+        summary = read_summary(run_dir)
+    else:
+        summary = _crashed_summary(signals, experiment, profile)
     return RunRecord(
         run_dir=run_dir,
         summary=summary,
@@ -208,9 +213,50 @@ def load_run(run_dir: Path | str) -> RunRecord:
     )
 
 
+def _crashed_summary(
+    signals: dict[str, NDArray[Any]], experiment: dict[str, Any], profile: dict[str, Any]
+) -> Summary:
+    """A stand-in summary for a run that left none (its process died): what its record
+    says, up to the last flush."""
+    from micropush.units import parse_quantity
+
+    t = signals["t"]
+    end = float(t[-1]) if len(t) else 0.0
+    limits = experiment.get("limits") or profile.get("limits") or {}
+    try:
+        limit = parse_quantity(str(limits.get("force")), "force") * 1e6
+    except Exception:
+        limit = math.nan
+    force = signals["force"]
+    finite = force[np.isfinite(force)]
+    peak = float(np.max(np.abs(finite - finite[0]))) * 1e6 if finite.size else 0.0
+    seed = experiment.get("seed")
+    return Summary.model_construct(
+        status="aborted",
+        reason=f"crashed: no summary.json; the record up to its last flush, t = {end:.3f} s",
+        seed=seed if isinstance(seed, int) else -1,
+        virtual_time_s=end,
+        wall_time_s=math.nan,
+        final_pose=None,
+        final_pose_true=None,
+        goal=None,
+        error=None,
+        error_true=None,
+        stops=None,
+        max_force_uN=peak,
+        force_limit_uN=limit,
+        events={},
+        experiment=str(experiment.get("name", "unknown experiment")),
+        profile=str(profile.get("name", "unknown profile")),
+        samples=len(t),
+        frames=0,
+        micropush_version="",
+    )
+
+
 def _read_group(run_dir: Path, group_name: str, units: dict[str, str]) -> dict[str, NDArray[Any]]:
     """Read a group of ``signals.h5``, checking the ``unit`` attribute of known datasets."""
-    out: dict[str, NDArray[Any]] = {}
+    out: dict[str, h5py.Dataset] = {}
     with open_signals(run_dir) as f:
         group = f.get(group_name)
         if group is None:
@@ -225,8 +271,11 @@ def _read_group(run_dir: Path, group_name: str, units: dict[str, str]) -> dict[s
                     f"{run_dir / SIGNALS_FILE}: /{group_name}/{name} is in {unit!r}, "
                     f"expected {units[name]!r}"
                 )
-            out[name] = np.asarray(ds[()])
-    return out
+            out[name] = ds
+        rows = committed_rows(f, group_name)
+        if rows is None:
+            rows = min((len(ds) for ds in out.values()), default=0)
+        return {name: np.asarray(ds[:rows]) for name, ds in out.items()}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -483,7 +532,7 @@ def force_figure(run: RunRecord) -> Figure:
     values = values[np.isfinite(values)]
     top = float(values.max()) if values.size else 1.0
     bottom = float(values.min()) if values.size else 0.0
-    if limit <= 4 * max(top, 1e-3):
+    if limit <= 1.5 * max(top, 1e-3):
         ax.axhline(limit, color=_LIMIT, ls="--", lw=1.2, label=f"force limit {limit:g} µN")
         top = max(top, limit)
     else:
@@ -942,7 +991,7 @@ def plot_run(run_dir: Path | str, out_dir: Path | str | None = None) -> list[Pat
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(
-            Issue("<argument>", 1, 1, "--out", f"cannot write plots to {out}: {exc.strerror}")
+            Issue("command line", 0, 0, "--out", f"cannot write plots to {out}: {exc.strerror}")
         ) from None
     written: list[Path] = []
     for name, build in (

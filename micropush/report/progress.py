@@ -51,6 +51,14 @@ class RunProgress:
             self._task = self._progress.add_task("starting", total=self.total, vt=0.0)
         return self
 
+    def notice(self, text: str) -> None:
+        """One ``notice:`` line on stderr, through the bar when there is one."""
+        if self._progress is not None:
+            self._progress.console.print(f"notice: {text}", markup=False, highlight=False)
+            self._progress.update(self._task, description="compiling")
+        else:
+            print(f"notice: {text}", file=sys.stderr, flush=True)
+
     def update(self, virtual_s: float, state: str) -> None:
         if self._progress is not None:
             self._progress.update(

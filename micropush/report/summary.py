@@ -44,6 +44,7 @@ __all__ = [
     "PoseError",
     "StopStats",
     "Summary",
+    "committed_rows",
     "compare_runs",
     "open_signals",
     "read_events",
@@ -240,11 +241,33 @@ def read_frames(run_dir: Path | str) -> dict[str, np.ndarray]:
         return {name: _read_dataset(group, name) for name in group}
 
 
+#: The order of the counts in ``/committed``.
+_COMMITTED = ("samples", "truth", "frames")
+
+
+def committed_rows(f: h5py.File, group: str) -> int | None:
+    """The rows of ``/<group>`` every dataset holds in full (``/committed``), or None
+    for a file written before that count existed."""
+    ds = f.get("committed")
+    if not isinstance(ds, h5py.Dataset) or group not in _COMMITTED:
+        return None
+    ds.refresh()
+    return int(ds[_COMMITTED.index(group)])
+
+
 def _read_dataset(group: h5py.Group, name: str) -> np.ndarray:
+    """A dataset's committed rows (see :func:`committed_rows`); a file without the count
+    is cut to its group's shortest dataset."""
     ds = group[name]
     assert isinstance(ds, h5py.Dataset)
     ds.refresh()
-    return np.asarray(ds[()])
+    rows = committed_rows(group.file, group.name.strip("/"))
+    if rows is None:
+        for other in group.values():
+            if isinstance(other, h5py.Dataset):
+                other.refresh()
+        rows = min(len(d) for d in group.values() if isinstance(d, h5py.Dataset))
+    return np.asarray(ds[:rows])
 
 
 def read_events(run_dir: Path | str) -> list[dict[str, Any]]:

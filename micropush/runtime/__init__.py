@@ -6,6 +6,7 @@ the limits (:mod:`.safety`) and writes the run directory (:mod:`.recorder`).
 
 from micropush.runtime.clock import WallPacer
 from micropush.runtime.executor import Abort, Executor, Outcome, StopRecord
+from micropush.runtime.interrupt import StopRequest, catch_signals
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.runtime.session import (
@@ -27,9 +28,11 @@ __all__ = [
     "Recorder",
     "RunResult",
     "StopRecord",
+    "StopRequest",
     "Supervisor",
     "TruthRelay",
     "WallPacer",
+    "catch_signals",
     "check_capabilities",
     "default_run_dir",
     "run_experiment",

@@ -29,12 +29,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from micropush.errors import RunError, SafetyViolation
+from micropush.errors import RecordError, RunError, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.protocols import Rig
 from micropush.hardware.status import MoveStatus
 from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
+from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
@@ -59,11 +60,15 @@ def robust_rms(x: np.ndarray) -> float:
 
 
 class Abort(Exception):
-    """Raised inside the executor to end the run as ``aborted``."""
+    """Raised inside the executor to end the run as ``aborted``; ``event`` names what
+    ended it (``force_limit``, ``fault``, ``travel_limit``, ``interrupted``,
+    ``record_failed``, or ``aborted`` for a nested macro's abort), as its transitions
+    record it."""
 
-    def __init__(self, reason: str) -> None:
+    def __init__(self, reason: str, event: str = "aborted") -> None:
         super().__init__(reason)
         self.reason = reason
+        self.event = event
 
 
 @dataclass
@@ -114,6 +119,8 @@ class Executor:
         resolve_macro: a macro spec by name.
         on_block: called with the run time (s) and the state path after each block.
         pacer: holds virtual time back to the wall clock (``pacing: wall``).
+        stop: a stop request (from a signal) looked at after every block: motion is
+            stopped and the run aborted.
     """
 
     def __init__(
@@ -129,8 +136,11 @@ class Executor:
         resolve_macro: Callable[[str], Any],
         on_block: Callable[[float, str], None] | None = None,
         pacer: Any = None,
+        stop: StopRequest | None = None,
     ) -> None:
         self.rig = rig
+        self.stop_request = stop
+        self.record_failure = ""
         self.recorder = recorder
         self.supervisor = Supervisor(limits)
         self.policy = policy
@@ -202,6 +212,9 @@ class Executor:
                     return "failed"
                 self._transition(current, fsm.fire(outcome.event), outcome.event, outcome.detail)
             return fsm.state
+        except Abort as exc:
+            self._transition(fsm.state, "aborted", exc.event, exc.reason)
+            raise
         finally:
             self.state_path = parent
             self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
@@ -211,7 +224,7 @@ class Executor:
             macro = self.resolve_macro(spec.use)
             result = self.run_machine(macro.bind(dict(spec.with_)), spec.use)
             if result == "aborted":
-                raise Abort(f"macro {spec.use!r} aborted")
+                raise Abort(f"macro {spec.use!r} aborted", "aborted")
             return Outcome(result, self.failure_detail if result == "failed" else "")
         return self.handlers[spec.action.kind](spec.action)
 
@@ -321,7 +334,13 @@ class Executor:
         try:
             self.supervisor.check_target(target)
         except SafetyViolation as exc:
-            raise Abort(str(exc)) from exc
+            self._event(
+                Event(
+                    "travel_limit", self.rig.time, "supervisor", 0.0, self.rig.samples - 1, str(exc)
+                ),
+                target_um=[target[0] * 1e6, target[1] * 1e6],
+            )
+            raise Abort(str(exc), "travel_limit") from exc
         stop_on = set(until) | set(SAFETY_EVENTS)
         start = self.rig.stage.position()
         rate = force_rate(start, target, speed, self.rig.force.stiffness_N_per_m)
@@ -343,10 +362,14 @@ class Executor:
         safety: Event | None = None
         at_event = final = np.array(self.rig.stage.position())
         self._in_move = True
+        interrupted = False
         try:
             while not status.done:
                 blk, events = self._read(self.block)
                 final = blk.stage[-1]
+                if not interrupted and self._stop_requested():
+                    interrupted = True
+                    self.rig.stage.stop()
                 end = status.stop_sample if status.done else None
                 hits = [
                     e
@@ -378,6 +401,8 @@ class Executor:
         outcome = self._ended(status, found, set(until), travel)
         if safety is not None:  # also when another event had already stopped the move
             self._abort_on(safety)
+        if interrupted:
+            self._interrupt()
         return outcome
 
     def _ended(
@@ -386,7 +411,7 @@ class Executor:
         """What a move's end means for the machine: record its event (with the stop's
         sample and the stage's ``travel``, m, from the event to the last sample read)."""
         if status.outcome == "failed":
-            raise Abort(f"the stage failed: {status.error}")
+            raise Abort(f"the stage failed: {status.error}", "fault")
         if status.outcome == "timeout":
             self._event(
                 Event("timeout", self.rig.time, "stage", status.deadline_s, status.stop_sample or 0)
@@ -419,10 +444,11 @@ class Executor:
         if not recorded:
             self._event(event)
         if event.type == "fault":
-            raise Abort(f"sensor fault ({event.detail or 'fault'}) at t = {event.t:.4f} s")
+            raise Abort(f"sensor fault ({event.detail or 'fault'}) at t = {event.t:.4f} s", "fault")
         raise Abort(
             f"force limit {self.supervisor.limits.force * 1e6:.1f} uN reached: "
-            f"{event.value * 1e6:.2f} uN at t = {event.t:.4f} s"
+            f"{event.value * 1e6:.2f} uN at t = {event.t:.4f} s",
+            "force_limit",
         )
 
     # ---------------------------------------------------------------- reading
@@ -441,7 +467,24 @@ class Executor:
             for e in events:
                 if e.type in SAFETY_EVENTS:
                     self._abort_on(e)
+            if self._stop_requested():
+                self._interrupt()
         return blk, events
+
+    def _stop_requested(self) -> bool:
+        if self.record_failure:
+            return True
+        return self.stop_request is not None and self.stop_request.requested
+
+    def _interrupt(self) -> None:
+        """End the run on a stop request or a failed record; motion has stopped by now."""
+        if self.record_failure:
+            kind, reason = "record_failed", f"the run record failed: {self.record_failure}"
+        else:
+            assert self.stop_request is not None
+            kind, reason = "interrupted", self.stop_request.reason
+        self._event(Event(kind, self.rig.time, "runtime", 0.0, self.rig.samples - 1, reason))
+        raise Abort(reason, kind)
 
     @property
     def max_force(self) -> float:
@@ -457,12 +500,16 @@ class Executor:
             else:
                 self._max_raw = max(self._max_raw, peak)
         end = float(blk.t[-1]) if len(blk) else self.rig.time
-        self.recorder.append(
-            {"t": blk.t, "force": blk.force, "stage": blk.stage, "zero": zero}, end
-        )
-        for fr in blk.frames:
-            self.recorder.append_frames([fr.t], [fr.vertices_m], [fr.pose_estimate], end)
-            self.frames.append(fr)
+        try:
+            self.recorder.append(
+                {"t": blk.t, "force": blk.force, "stage": blk.stage, "zero": zero}, end
+            )
+            for fr in blk.frames:
+                self.recorder.append_frames([fr.t], [fr.vertices_m], [fr.pose_estimate], end)
+        except RecordError as exc:
+            # Stop as on a stop request: motion first, then abort (see _interrupt).
+            self.record_failure = self.record_failure or getattr(self.recorder, "failure", str(exc))
+        self.frames.extend(blk.frames)
         if self.pacer is not None:
             self.pacer.wait_until(end)
         if self.on_block is not None:

@@ -17,6 +17,8 @@ Layout of a run directory (file names in :mod:`micropush.report.summary`)::
     /frames/t           (n,) s
     /frames/pose        (n, 3) m, m, rad
     /frames/vertices    (n, k, 2) m           only when frame_vertices is given
+    /committed          (3,) int64: the rows of samples, truth and frames that every
+                        dataset of that group holds in full
 
 Truth is kept apart from what the rig measured: the simulated rig sends it to
 :meth:`Recorder.append_truth` through its own sink, and the runtime never reads it. Its
@@ -26,13 +28,17 @@ length after every flush.
 Crash safety: the HDF5 file is written in SWMR mode (``libver="latest"``), so it is
 consistent on disk after every flush; a reader can open it while it is written and a
 process killed between flushes leaves a file readable up to the last flush (open it
-with :func:`micropush.report.summary.open_signals`). The file is flushed whenever
-``flush_interval_s`` of *run time* has passed since the last flush (virtual time in a
-simulation, so flushing does not depend on how fast the host is) and on close. Rows
-wait in memory between flushes and are written in one batch per dataset at each flush
-(or as soon as 4096 sample rows / 256 frames have gathered), so a flush is also the
-moment rows become visible to readers. JSON
-lines are flushed to the OS as each one is written (and fsync'ed with ``fsync=True``).
+with :func:`micropush.report.summary.open_signals`, or ``h5py.File(path, "r",
+swmr=True)``: a plain read-only open refuses a file whose writer is running or died).
+Datasets grow one after another, so at an instant between flushes one channel can be
+longer than another; ``/committed`` is written after the rows it counts have been
+flushed, so reading each group up to its committed count gives channels of one length
+at any instant (:func:`micropush.report.summary.read_signals` does). The file is
+flushed whenever ``flush_interval_s`` of *run time* has passed since the last flush
+(virtual time in a simulation, so flushing does not depend on how fast the host is) and
+on close. Rows wait in memory between flushes and are written in one batch per dataset
+at each flush (or as soon as 4096 sample rows / 256 frames have gathered). JSON lines
+are flushed to the OS as each one is written (and fsync'ed with ``fsync=True``).
 
 Determinism: no wall-clock value goes into a dataset. The only one in the file is the
 root attribute ``created``, which ``deterministic=True`` leaves out; then two
@@ -41,12 +47,15 @@ recordings of the same data give byte-identical ``signals.h5`` files.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import enum
+import errno
 import json
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+import re
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -59,7 +68,7 @@ import yaml
 from pydantic import ValidationError
 
 from micropush import __version__
-from micropush.errors import RunError
+from micropush.errors import RecordError, RunError
 from micropush.report.summary import (
     EVENTS_FILE,
     EXPERIMENT_FILE,
@@ -70,10 +79,21 @@ from micropush.report.summary import (
     Summary,
 )
 
-__all__ = ["SAMPLE_CHUNK_ROWS", "Channel", "Recorder", "to_jsonable"]
+__all__ = [
+    "DISK_RESERVE_BYTES",
+    "SAMPLE_CHUNK_ROWS",
+    "Channel",
+    "Recorder",
+    "left_unclean",
+    "to_jsonable",
+]
 
 #: Rows per HDF5 chunk of a sample channel.
 SAMPLE_CHUNK_ROWS = 4096
+
+#: Free space, in bytes, that sample writes leave on the disk: for the signal file's
+#: closing metadata, the last event lines and ``summary.json``.
+DISK_RESERVE_BYTES = 256 * 1024
 
 #: Rows per HDF5 chunk of the frame datasets (camera frames are far rarer than samples).
 _FRAME_CHUNK_ROWS = 256
@@ -197,6 +217,8 @@ class Recorder:
         # chunk's worth has gathered): far fewer HDF5 calls than one write per block.
         self._pending_samples: list[dict[str, np.ndarray]] = []
         self._sample_ds: dict[str, h5py.Dataset] = {}
+        self._frame_ds: dict[str, h5py.Dataset] = {}
+        self._committed_ds: h5py.Dataset | None = None
         self._pending_sample_rows = 0
         self._written_samples = 0
         self._pending_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
@@ -206,6 +228,7 @@ class Recorder:
         self._last_run_time_s = -math.inf
         self._last_flush_run_time_s = 0.0
         self._finished = False
+        self._failure = ""
         self._h5: h5py.File | None = None
         self._events: IO[bytes] | None = None
         self._transitions: IO[bytes] | None = None
@@ -222,9 +245,10 @@ class Recorder:
                 "use a new run directory"
             )
         try:
-            self._h5 = self._create_signal_file(rate, deterministic)
-            self._events = open(self._run_dir / EVENTS_FILE, "xb")  # noqa: SIM115
-            self._transitions = open(self._run_dir / TRANSITIONS_FILE, "xb")  # noqa: SIM115
+            with self._writing("the run directory"):
+                self._h5 = self._create_signal_file(rate, deterministic)
+                self._events = open(self._run_dir / EVENTS_FILE, "xb")  # noqa: SIM115
+                self._transitions = open(self._run_dir / TRANSITIONS_FILE, "xb")  # noqa: SIM115
         except BaseException:
             self.close()
             raise
@@ -250,6 +274,17 @@ class Recorder:
     def frames(self) -> int:
         """Camera frames appended so far."""
         return self._frames
+
+    @property
+    def recorded_samples(self) -> int:
+        """Sample rows the file will hold: every row appended, or after a failed write
+        (:attr:`failure`) those written before it."""
+        return self._written_samples if self._failure else self._samples
+
+    @property
+    def recorded_frames(self) -> int:
+        """Camera frames the file will hold (as :attr:`recorded_samples`)."""
+        return self._written_frames if self._failure else self._frames
 
     @property
     def flush_count(self) -> int:
@@ -285,7 +320,8 @@ class Recorder:
             plain = to_jsonable(data, where=what)
             body = yaml.safe_dump(plain, sort_keys=False, allow_unicode=True)
             text = _RESOLVED_HEADER.format(what=what) + body
-            _write_atomic(self._run_dir / name, text.encode("utf-8"), fsync_dir=self._fsync)
+            with self._writing(name):
+                _write_atomic(self._run_dir / name, text.encode("utf-8"), fsync_dir=self._fsync)
 
     def append(self, block: Mapping[str, npt.ArrayLike], run_time_s: float) -> None:
         """Append one block of rows to every channel, flushing if it is time to.
@@ -305,12 +341,17 @@ class Recorder:
         run_time_s = self._check_run_time(run_time_s)
         arrays = _rows_of(self._channels, block, "append")
         n = next(iter(arrays.values())).shape[0]
+        if self._failure:  # a write failed: later rows are counted, not kept
+            self._samples += n
+            self._last_run_time_s = run_time_s
+            return
         if n:
             self._pending_samples.append(arrays)
             self._pending_sample_rows += n
             self._samples += n
             if self._pending_sample_rows >= SAMPLE_CHUNK_ROWS:
-                self._write_pending(h5)
+                with self._writing(SIGNALS_FILE):
+                    self._write_pending(h5)
         self._last_run_time_s = run_time_s
         self._maybe_flush(run_time_s)
 
@@ -326,7 +367,7 @@ class Recorder:
             raise RunError("append_truth: this run records no truth channels")
         arrays = _rows_of(self._truth_channels, block, "append_truth")
         n = next(iter(arrays.values())).shape[0]
-        if n:
+        if n and not self._failure:
             self._pending_truth.append(arrays)
             self._truth_rows += n
 
@@ -380,12 +421,15 @@ class Recorder:
                 )
         if run_time_s is not None:
             run_time_s = self._check_run_time(run_time_s)
-        if m:
+        if m and self._failure:
+            self._frames += m
+        elif m:
             self._pending_frames.append((tt.copy(), pp.copy(), None if vv is None else vv.copy()))
             self._pending_frame_rows += m
             self._frames += m
             if self._pending_frame_rows >= _FRAME_CHUNK_ROWS:
-                self._write_pending(h5)
+                with self._writing(SIGNALS_FILE):
+                    self._write_pending(h5)
         if run_time_s is not None:
             self._last_run_time_s = run_time_s
             self._maybe_flush(run_time_s)
@@ -413,10 +457,12 @@ class Recorder:
             run_time_s: run time now, in s; defaults to the latest one appended.
         """
         h5 = self._require_open("flush")
+        if self._failure:
+            return
         if run_time_s is None:
             run_time_s = max(self._last_run_time_s, self._last_flush_run_time_s)
-        self._write_pending(h5)
-        h5.flush()
+        with self._writing(SIGNALS_FILE):
+            self._commit(h5)
         self._flush_count += 1
         self._last_flush_run_time_s = float(run_time_s)
         if self._on_flush is not None:
@@ -457,28 +503,75 @@ class Recorder:
             self.close()
         path = self._run_dir / SUMMARY_FILE
         text = model.model_dump_json(indent=2) + "\n"
-        _write_atomic(path, text.encode("utf-8"), fsync_dir=self._fsync)
         self._finished = True
+        self._failure = ""  # the summary is worth trying even after a failed write
+        with self._writing(SUMMARY_FILE):
+            _write_atomic(path, text.encode("utf-8"), fsync_dir=self._fsync)
         return path
 
     def close(self) -> None:
-        """Flush and close every file; safe to call more than once."""
+        """Flush and close every file; safe to call more than once. After a failed write
+        (:attr:`failure`) the files are closed as far as they still can be, silently:
+        the failure was raised where it happened."""
         h5, self._h5 = self._h5, None
         events, self._events = self._events, None
         transitions, self._transitions = self._transitions, None
+        failed = bool(self._failure)
         try:
             if h5 is not None:
                 try:
-                    if h5.id.valid and h5.mode != "r":
-                        self._write_pending(h5)
-                        h5.flush()
+                    if h5.id.valid and h5.mode != "r" and not failed:
+                        with self._writing(SIGNALS_FILE):
+                            self._commit(h5)
                         self._flush_count += 1
                 finally:
-                    h5.close()
+                    self._close_signal_file(h5, failed)
         finally:
             for fh in (events, transitions):
                 if fh is not None:
-                    fh.close()
+                    with contextlib.suppress(OSError):
+                        fh.close()
+
+    def _close_signal_file(self, h5: h5py.File, failed: bool) -> None:
+        """Close ``signals.h5``; one that an HDF5 write failed on is left open, its
+        objects kept alive (see :func:`left_unclean`)."""
+        objects = [h5, *self._sample_ds.values(), *self._truth_ds.values()]
+        objects += [*self._frame_ds.values(), self._committed_ds]
+        self._sample_ds, self._truth_ds, self._frame_ds = {}, {}, {}
+        self._committed_ds = None
+        if any(path == self.signals_path for path, _ in _UNCLEAN):
+            _UNCLEAN.append((self.signals_path, objects))
+            return
+        try:
+            h5.close()
+        except (OSError, RuntimeError) as exc:
+            _UNCLEAN.append((self.signals_path, objects))
+            if not failed:
+                self._failure = f"cannot close {SIGNALS_FILE}: {_why(exc)}"
+                exc.__traceback__ = None
+                raise RecordError(f"{self._run_dir}: {self._failure}") from None
+
+    @property
+    def failure(self) -> str:
+        """Why a write of the record failed (``cannot write signals.h5: No space left on
+        device``), or ``""``."""
+        return self._failure
+
+    @contextlib.contextmanager
+    def _writing(self, name: str) -> Iterator[None]:
+        """Turn an OS or HDF5 write error into :class:`RecordError`, naming the file."""
+        try:
+            yield
+        except RecordError:
+            raise
+        except (OSError, RuntimeError) as exc:
+            self._failure = f"cannot write {name}: {_why(exc)}"
+            if name == SIGNALS_FILE and not getattr(exc, "refused_here", False):
+                _UNCLEAN.append((self.signals_path, []))
+            # The traceback's frames hold HDF5 objects of a file that can no longer be
+            # closed cleanly; freeing them later, at garbage collection, crashes HDF5.
+            exc.__traceback__ = None
+            raise RecordError(f"{self._run_dir}: {self._failure}") from None
 
     def __enter__(self) -> Self:
         return self
@@ -527,7 +620,18 @@ class Recorder:
                     track_times=False,
                 )
                 ds.attrs["unit"] = unit
+            committed = h5.create_dataset(
+                "committed", data=np.zeros(3, dtype=np.int64), track_times=False
+            )
+            committed.attrs["rows_of"] = "samples,truth,frames"
             h5.swmr_mode = True
+            # Every object a write touches is opened once, here: an HDF5 object freed
+            # after a failed write reports an error of its own.
+            self._sample_ds = _datasets(h5, "samples", self._channels)
+            if self._truth_channels:
+                self._truth_ds = _datasets(h5, "truth", self._truth_channels)
+            self._frame_ds = {name: h5["frames"][name] for name in h5["frames"]}
+            self._committed_ds = h5["committed"]
             h5.flush()
             self._flush_count += 1
         except BaseException:
@@ -535,32 +639,63 @@ class Recorder:
             raise
         return h5
 
+    def _commit(self, h5: h5py.File) -> None:
+        """Write the waiting rows and flush them, then count them in ``/committed`` and
+        flush that: a reader never sees a count ahead of the rows."""
+        self._write_pending(h5)
+        h5.flush()
+        counts = np.array(
+            [self._written_samples, self._written_truth, self._written_frames], dtype=np.int64
+        )
+        committed = self._committed_ds
+        assert committed is not None
+        if not np.array_equal(committed[()], counts):
+            committed[...] = counts
+            h5.flush()
+
     def _write_pending(self, h5: h5py.File) -> None:
-        """Move the rows waiting in memory into the HDF5 datasets (no flush)."""
+        """Move the rows waiting in memory into the HDF5 datasets (no flush), if the disk
+        has room for them and :data:`DISK_RESERVE_BYTES` besides."""
+        self._check_room()
         if self._pending_samples:
             blocks, self._pending_samples = self._pending_samples, []
             self._pending_sample_rows = 0
-            if not self._sample_ds:
-                self._sample_ds = _datasets(h5, "samples", self._channels)
             self._written_samples = _write_rows(self._sample_ds, blocks, self._written_samples)
         if self._pending_truth:
             blocks, self._pending_truth = self._pending_truth, []
-            if not self._truth_ds:
-                self._truth_ds = _datasets(h5, "truth", self._truth_channels)
             self._written_truth = _write_rows(self._truth_ds, blocks, self._written_truth)
         if self._pending_frames:
             pending, self._pending_frames = self._pending_frames, []
             m, self._pending_frame_rows = self._pending_frame_rows, 0
             start = self._written_frames
-            frames = h5["frames"]
             for i, name in enumerate(("t", "pose", "vertices")):
                 parts = [f[i] for f in pending]
                 if parts[0] is None:
                     continue
-                ds = frames[name]
+                ds = self._frame_ds[name]
                 ds.resize(start + m, axis=0)
                 ds[start:] = np.concatenate(parts, axis=0)
             self._written_frames = start + m
+
+    def _check_room(self) -> None:
+        """Refuse (ENOSPC) a write of waiting rows that would leave less than the reserve
+        free: HDF5 cannot close a file cleanly once one of its writes has failed, and the
+        reserve still takes the file's closing metadata, the event lines and the summary."""
+        need = _new_chunk_bytes(self._channels, self._written_samples, self._pending_sample_rows)
+        truth_rows = sum(len(next(iter(b.values()))) for b in self._pending_truth)
+        need += _new_chunk_bytes(self._truth_channels, self._written_truth, truth_rows)
+        need += sum(sum(a.nbytes for a in f if a is not None) for f in self._pending_frames)
+        if not need:
+            return
+        free = _free_bytes(self._run_dir)
+        if free is not None and free < need + DISK_RESERVE_BYTES:
+            refused = OSError(
+                errno.ENOSPC,
+                f"No space left on device ({_kB(free)} kB free; the next write needs "
+                f"{_kB(need)} kB and the record keeps {_kB(DISK_RESERVE_BYTES)} kB in reserve)",
+            )
+            refused.refused_here = True  # type: ignore[attr-defined]
+            raise refused
 
     def _require_open(self, action: str) -> h5py.File:
         if self._h5 is None:
@@ -588,10 +723,11 @@ class Recorder:
             raise RunError(f"{what}: record must be a mapping, got {type(record).__name__}")
         plain = to_jsonable(record, where=what)
         line = json.dumps(plain, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-        fh.write(line.encode("utf-8") + b"\n")
-        fh.flush()
-        if self._fsync:
-            os.fsync(fh.fileno())
+        with self._writing(EVENTS_FILE if fh is self._events else TRANSITIONS_FILE):
+            fh.write(line.encode("utf-8") + b"\n")
+            fh.flush()
+            if self._fsync:
+                os.fsync(fh.fileno())
 
 
 # ---------------------------------------------------------------------- helpers
@@ -633,6 +769,51 @@ def to_jsonable(value: Any, where: str = "value") -> Any:
     if isinstance(value, os.PathLike):
         return os.fspath(value)
     raise RunError(f"{where}: {type(value).__name__} value {value!r} is not JSON-serialisable")
+
+
+def _new_chunk_bytes(channels: Sequence[Channel], start: int, rows: int) -> int:
+    """Bytes the chunks that ``rows`` more rows after row ``start`` open take on disk
+    (rows that fit in chunks already allocated take none)."""
+    new = -(-(start + rows) // SAMPLE_CHUNK_ROWS) - -(-start // SAMPLE_CHUNK_ROWS)
+    return new * SAMPLE_CHUNK_ROWS * sum(c.np_dtype.itemsize * c.width for c in channels)
+
+
+#: Signal files an HDF5 write failed on inside the library, with the HDF5 objects kept
+#: alive so that they are never freed (see :func:`left_unclean`).
+_UNCLEAN: list[tuple[Path, list[Any]]] = []
+
+
+def left_unclean() -> list[Path]:
+    """Signal files an HDF5 write failed on in this process (a disk that filled up under
+    the recorder, a file-size limit). HDF5 cannot close such a file, and freeing its
+    objects at interpreter exit can crash the process: a command line that sees any
+    should end with ``os._exit`` once its output is flushed."""
+    return list(dict.fromkeys(path for path, _ in _UNCLEAN))
+
+
+def _kB(n: int) -> int:
+    return -(-n // 1024)
+
+
+def _free_bytes(path: Path) -> int | None:
+    """Bytes an unprivileged writer may still use on ``path``'s file system (None if the
+    system cannot say)."""
+    try:
+        st = os.statvfs(path)
+    except (OSError, AttributeError):
+        return None
+    return int(st.f_bavail) * int(st.f_frsize)
+
+
+def _why(exc: BaseException) -> str:
+    """The operating system's reason inside an OS or HDF5 error (HDF5 wraps it)."""
+    text = str(exc)
+    found = re.search(r"error message = '([^']+)'", text)
+    if found:
+        return found.group(1)
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return text[:200] or type(exc).__name__
 
 
 def _check_channels(channels: tuple[Channel, ...]) -> None:
@@ -726,13 +907,20 @@ def _datasets(h5: h5py.File, group: str, channels: tuple[Channel, ...]) -> dict[
 def _write_rows(
     datasets: dict[str, h5py.Dataset], blocks: list[dict[str, np.ndarray]], start: int
 ) -> int:
-    """Append the blocks' rows to every dataset from row ``start``; the new row count."""
+    """Append the blocks' rows to every dataset from row ``start``; the new row count.
+    If a write fails (a full disk), every dataset is cut back to ``start`` rows first."""
     n = 0
-    for name, ds in datasets.items():
-        data = np.concatenate([b[name] for b in blocks], axis=0)
-        n = data.shape[0]
-        ds.resize(start + n, axis=0)
-        ds[start:] = data
+    try:
+        for name, ds in datasets.items():
+            data = np.concatenate([b[name] for b in blocks], axis=0)
+            n = data.shape[0]
+            ds.resize(start + n, axis=0)
+            ds[start:] = data
+    except BaseException:
+        for ds in datasets.values():
+            with contextlib.suppress(Exception):
+                ds.resize(start, axis=0)
+        raise
     return start + n
 
 
@@ -745,13 +933,19 @@ def _create_group(parent: h5py.Group, name: str) -> h5py.Group:
 
 
 def _write_atomic(path: Path, data: bytes, *, fsync_dir: bool) -> None:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``; the
+    temporary file does not outlive a failed write."""
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
     if fsync_dir and hasattr(os, "O_DIRECTORY"):
         fd = os.open(path.parent, os.O_DIRECTORY)
         try:

@@ -8,6 +8,7 @@ only to write ``final_pose_true`` and ``error_true`` into the summary.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import math
 import time
@@ -19,11 +20,12 @@ from typing import Any
 import numpy as np
 
 from micropush import __version__
-from micropush.errors import ConfigError, Issue, MicropushError
+from micropush.errors import ConfigError, Issue, MicropushError, RecordError
 from micropush.hardware.registry import make_rig
 from micropush.report.summary import Summary
 from micropush.runtime.clock import WallPacer
 from micropush.runtime.executor import Abort, Executor
+from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits
 from micropush.spec.capabilities import required_capabilities
@@ -49,10 +51,12 @@ CHANNELS = (
 
 @dataclass
 class RunResult:
-    """Where a run was recorded and what its summary says."""
+    """Where a run was recorded and what its summary says; ``record_error`` says why the
+    summary could not be written, if it could not (a full disk)."""
 
     run_dir: Path
     summary: Summary
+    record_error: str = ""
 
 
 class TruthRelay:
@@ -93,9 +97,9 @@ def default_run_dir(experiment_name: str, seed: int, root: Path = Path("runs")) 
             reason = e.strerror or type(e).__name__
             raise ConfigError(
                 Issue(
-                    "<argument>",
-                    1,
-                    1,
+                    "command line",
+                    0,
+                    0,
                     "--out",
                     f"cannot create the run directory {candidate}: {reason}; name one with --out",
                 )
@@ -142,9 +146,12 @@ def run_experiment(
     out_dir: Path | None = None,
     on_block: Callable[[float, str], None] | None = None,
     notice: Callable[[str], None] | None = None,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run ``experiment`` on ``profile`` and record it; the run directory is complete
-    whatever happens, and its ``summary.json`` says how the run ended."""
+    whatever happens, and its ``summary.json`` says how the run ended. A ``stop``
+    request (see :func:`~micropush.runtime.interrupt.catch_signals`) stops motion and
+    ends the run ``aborted``."""
     seed = experiment.seed if seed is None else seed
     check_capabilities(experiment, profile, resolve_macro)
     run_dir = out_dir or default_run_dir(experiment.name, seed)
@@ -172,10 +179,10 @@ def run_experiment(
     truth.recorder = recorder
     ex: Executor | None = None
     with recorder:
-        recorder.write_resolved(_dump(experiment) | {"seed": seed}, _dump(profile))
         pacer = WallPacer() if getattr(profile, "pacing", "virtual") == "wall" else None
         status, reason = "aborted", ""
         try:
+            recorder.write_resolved(_dump(experiment) | {"seed": seed}, _dump(profile))
             with rig:
                 ex = Executor(
                     rig,
@@ -189,6 +196,7 @@ def run_experiment(
                     resolve_macro,
                     on_block=on_block,
                     pacer=pacer,
+                    stop=stop,
                 )
                 try:
                     status = ex.run_machine(_machine(experiment, resolve_macro), "run")
@@ -201,12 +209,34 @@ def run_experiment(
                     }.get(status, status)
                     if status == "failed" and ex.failure_detail:
                         reason = ex.failure_detail
+        except RecordError:
+            status, reason = "aborted", f"the run record failed: {recorder.failure}"
         except MicropushError as exc:
             status, reason = "aborted", f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:
+            _finish_anyway(
+                recorder,
+                _summary(
+                    experiment,
+                    profile,
+                    rig,
+                    ex,
+                    truth,
+                    "aborted",
+                    (stop.reason if stop is not None and stop.requested else "interrupted")
+                    + "; the shutdown was cut short by a further SIGINT",
+                    seed,
+                    time.perf_counter() - wall0,
+                    limits,
+                    recorder,
+                ),
+            )
+            raise
         except BaseException as exc:
             # the rig is closed (motion stopped); keep the record readable, say why,
             # and let the caller see the error
-            recorder.finish(
+            _finish_anyway(
+                recorder,
                 _summary(
                     experiment,
                     profile,
@@ -219,9 +249,11 @@ def run_experiment(
                     time.perf_counter() - wall0,
                     limits,
                     recorder,
-                )
+                ),
             )
             raise
+        if stop is not None and stop.requested and reason.startswith("interrupted"):
+            reason = stop.reason  # with any signal that came during the shutdown
         summary = _summary(
             experiment,
             profile,
@@ -235,8 +267,18 @@ def run_experiment(
             limits,
             recorder,
         )
-        recorder.finish(summary)
+        try:
+            recorder.finish(summary)
+        except RecordError as exc:
+            return RunResult(run_dir, summary, record_error=str(exc))
     return RunResult(run_dir, summary)
+
+
+def _finish_anyway(recorder: Recorder, summary: Summary) -> None:
+    """Write the summary on the way out of an error; a failure to do so must not hide
+    that error."""
+    with contextlib.suppress(RecordError):
+        recorder.finish(summary)
 
 
 def _machine(experiment: Any, resolve_macro: Callable[[str], Any]) -> Any:
@@ -331,7 +373,7 @@ def _summary(
         events=dict(sorted(ex.event_counts.items())) if ex is not None else {},
         experiment=experiment.name,
         profile=profile.name,
-        samples=recorder.samples,
-        frames=recorder.frames,
+        samples=recorder.recorded_samples,
+        frames=recorder.recorded_frames,
         micropush_version=__version__,
     )

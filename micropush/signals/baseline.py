@@ -63,7 +63,7 @@ class BaselineTracker:
             ("limit", limit >= 0, "must be >= 0 N"),
         ):
             if not ok:
-                raise ConfigError(Issue("<baseline>", 1, 1, f"baseline.{field}", message))
+                raise ConfigError(Issue("<baseline>", 0, 0, f"baseline.{field}", message))
         self.tau = tau
         self.band = band
         self.limit = limit

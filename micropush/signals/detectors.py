@@ -57,7 +57,7 @@ LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
 
 def _check(name: str, field: str, ok: bool, message: str) -> None:
     if not ok:
-        raise ConfigError(Issue("<detector>", 1, 1, f"{name}.{field}", message))
+        raise ConfigError(Issue("<detector>", 0, 0, f"{name}.{field}", message))
 
 
 def _change_noise(a: float, noise: float) -> float:
@@ -878,7 +878,7 @@ class ThresholdDetector(Detector):
         sample_rate_Hz: float = 10_000.0,
     ) -> None:
         if not (threshold >= 0 and math.isfinite(threshold)):
-            raise ConfigError(Issue("<detector>", 1, 1, name, "threshold must be >= 0"))
+            raise ConfigError(Issue("<detector>", 0, 0, name, "threshold must be >= 0"))
         self.threshold = float(threshold)
         self.rearm = float(rearm)
         self.params = (self.threshold, self.rearm)

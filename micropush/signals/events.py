@@ -35,8 +35,19 @@ EVENT_TYPES: tuple[str, ...] = SIGNAL_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES +
 #: began (``value`` its force rate in N/s, ``detail`` the events it waits for), so that a
 #: record can be replayed through other detectors (:mod:`micropush.signals.replay`); a
 #: move ended (``sample`` its last, ``value`` the distance moved in m, ``detail`` how:
-#: arrived, stopped, timeout).
-RECORD_EVENTS: tuple[str, ...] = ("tare", "noise_warning", "move", "move_end")
+#: arrived, stopped, timeout); a stop was requested by a signal and motion has stopped
+#: (``detail`` the reason, ``interrupted (SIGTERM)``); the supervisor refused a move whose
+#: target lies outside the travel box (``detail`` which axis and by how much); a write of
+#: the run record failed and motion has stopped (``detail`` why: a full disk).
+RECORD_EVENTS: tuple[str, ...] = (
+    "tare",
+    "noise_warning",
+    "move",
+    "move_end",
+    "interrupted",
+    "travel_limit",
+    "record_failed",
+)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ class FilterSnapshot:
 
 
 def _config_error(where: str, field: str, message: str) -> ConfigError:
-    return ConfigError(Issue(f"<{where}>", 1, 1, field, message))
+    return ConfigError(Issue(f"<{where}>", 0, 0, field, message))
 
 
 def _check_rate(where: str, sample_rate_Hz: float) -> float:

@@ -47,7 +47,7 @@ def _rate(field: str, value: float) -> Fraction:
     rate = float(value)
     if not (math.isfinite(rate) and rate > 0.0):
         raise ConfigError(
-            Issue("<FrameAverager>", 1, 1, field, f"must be a finite value > 0 Hz, got {rate!r}")
+            Issue("<FrameAverager>", 0, 0, field, f"must be a finite value > 0 Hz, got {rate!r}")
         )
     return Fraction(rate)
 

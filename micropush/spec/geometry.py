@@ -19,10 +19,12 @@ from micropush.spec.base import SpecModel
 from micropush.spec.quantities import Point2, PositiveLength
 from micropush.units import Angle, Length
 
-__all__ = ["MIN_AREA", "Pose", "RectangleSpec", "RegularSpec", "ShapeSpec"]
+__all__ = ["MAX_VERTICES", "MIN_AREA", "Pose", "RectangleSpec", "RegularSpec", "ShapeSpec"]
 
 #: Smallest accepted polygon area, m² (1 µm²): anything smaller is degenerate.
 MIN_AREA = 1e-18
+#: Most vertices an outline may have (a polygon's list, a regular polygon's sides).
+MAX_VERTICES = 256
 #: Relative tolerance for repeated and collinear vertices (of the polygon's size).
 _REL_TOL = 1e-9
 
@@ -45,7 +47,7 @@ class RectangleSpec(SpecModel):
 class RegularSpec(SpecModel):
     """A regular polygon with ``sides`` edges of length ``side`` (m), one edge facing -y."""
 
-    sides: Annotated[int, Field(ge=3)]
+    sides: Annotated[int, Field(ge=3, le=MAX_VERTICES)]
     side: PositiveLength
 
 
@@ -107,7 +109,7 @@ class ShapeSpec(SpecModel):
     """
 
     rectangle: RectangleSpec | None = None
-    polygon: list[Point2] | None = None
+    polygon: Annotated[list[Point2], Field(max_length=MAX_VERTICES)] | None = None
     regular: RegularSpec | None = None
 
     @field_validator("polygon")

@@ -16,6 +16,9 @@ from micropush.spec.actions import TERMINALS, ActionSpec, EventName
 from micropush.spec.base import SpecModel
 from micropush.spec.quantities import Scalar
 
+#: Most states a machine may have.
+MAX_STATES = 200
+
 __all__ = ["MachineSpec", "StateSpec", "check_machine"]
 
 
@@ -77,7 +80,7 @@ class MachineSpec(SpecModel):
     """A state machine: the ``initial`` state's name and the ``states`` by name."""
 
     initial: str
-    states: Annotated[dict[str, StateSpec], Field(min_length=1)]
+    states: Annotated[dict[str, StateSpec], Field(min_length=1, max_length=MAX_STATES)]
 
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:

@@ -172,10 +172,10 @@ def known_fields(model: type[BaseModel], loc: Sequence[str | int]) -> list[str]:
 def issues_without_marks(
     error: ValidationError, data: object, file: str, model: type[BaseModel] | None = None
 ) -> list[Issue]:
-    """One :class:`Issue` per error, all at 1:1 of ``file`` (no marks known)."""
+    """One :class:`Issue` per error in ``file``, without a line (no marks known)."""
     issues = []
     for err in error.errors():
         path, _ = data_path(err["loc"], data)
         known = known_fields(model, err["loc"]) if model is not None else []
-        issues.append(Issue(file, 1, 1, dotted(path), message(err, known)))
+        issues.append(Issue(file, 0, 0, dotted(path), message(err, known)))
     return issues

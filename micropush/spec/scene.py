@@ -37,6 +37,12 @@ class SupportPointSpec(SpecModel):
     weight: Annotated[float, Field(gt=0)] = 1.0
 
 
+#: Upper bounds of counts: the simulator's work per sample grows with each (a support
+#: point is one more contact in the 10 kHz loop, a mode one more term of the field).
+MAX_SUPPORTS = 1000
+MAX_MODES = 256
+
+
 class SupportsSpec(SpecModel):
     """Where the part rests on the substrate and how its load is shared.
 
@@ -46,10 +52,10 @@ class SupportsSpec(SpecModel):
     """
 
     model: Literal["asperities", "corners", "uniform", "points"] = "asperities"
-    count: Annotated[int, Field(ge=1)] = 12
+    count: Annotated[int, Field(ge=1, le=MAX_SUPPORTS)] = 12
     concentration: Annotated[float, Field(ge=0)] = 4.0
     seed: int = 7
-    points: list[SupportPointSpec] | None = None
+    points: Annotated[list[SupportPointSpec], Field(max_length=MAX_SUPPORTS)] | None = None
 
     @model_validator(mode="after")
     def _points_iff_model_points(self) -> Self:
@@ -88,7 +94,7 @@ class FieldSpec(SpecModel):
     variation: Annotated[float, Field(ge=0)] = 0.15
     correlation_length: Annotated[Length, Field(gt=0)] = "40 um"
     drift_time: Annotated[Time, Field(gt=0)] = "20 s"
-    modes: Annotated[int, Field(ge=1)] = 8
+    modes: Annotated[int, Field(ge=1, le=MAX_MODES)] = 8
     jump_rate: Annotated[Frequency, Field(ge=0)] = "0.12 Hz"
     jump_size: Annotated[float, Field(ge=0)] = 0.5
     roughness: Annotated[float, Field(ge=0)] = 0.2

@@ -200,7 +200,7 @@ def test_bench_report_contract(profile) -> None:  # type: ignore[no-untyped-def]
 def test_cli_bench_detectors_bad_input(argv, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
     assert main(["bench", "detectors", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "<argument>:1:1:" in err[0]
+    assert len(err) == 1 and err[0].startswith("command line: --")
 
 
 def test_cli_bench_detectors_json_last_line(capsys: pytest.CaptureFixture[str]) -> None:

@@ -48,4 +48,4 @@ def test_json_last_line(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_zero_seeds_is_a_user_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "stops", "--seeds", "0"]) == 2
-    assert capsys.readouterr().err.strip() == "<argument>:1:1: --seeds: expected at least 1 seed"
+    assert capsys.readouterr().err.strip() == "command line: --seeds: expected at least 1 seed"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -144,12 +145,24 @@ def test_force_figure_names_every_event_and_state(run: RunRecord) -> None:
     assert "push_once" in title and "succeeded" in title and run.summary.reason in title
 
 
-def test_force_figure_draws_force_limit_and_event_lines(run: RunRecord) -> None:
+def test_force_axis_fits_the_signal_and_notes_a_far_force_limit(run: RunRecord) -> None:
     (ax,) = [a for a in force_figure(run).axes if a.get_ylabel() == "force (µN)"]
+    peak = float(run.truth["force_true"].max()) * 1e6
+    assert run.summary.force_limit_uN > 2 * peak  # push_once: about 7 of 20 uN
+    assert not [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+    assert ax.get_ylim()[1] < 1.5 * peak  # the signal fills the panel, labels above it
+    notes = [t.get_text() for t in ax.texts]
+    assert any("force limit 20 µN (above the plot)" in n for n in notes), notes
+
+
+def test_force_figure_draws_a_near_force_limit_and_event_lines(run: RunRecord) -> None:
+    peak = float(run.truth["force_true"].max()) * 1e6
+    near = replace(run, summary=run.summary.model_copy(update={"force_limit_uN": 1.2 * peak}))
+    (ax,) = [a for a in force_figure(near).axes if a.get_ylabel() == "force (µN)"]
     lines = ax.get_lines()
     limit = [ln for ln in lines if ln.get_linestyle() == "--"]
     assert len(limit) == 1
-    assert np.allclose(np.asarray(limit[0].get_ydata(), dtype=float), 20.0)
+    assert np.allclose(np.asarray(limit[0].get_ydata(), dtype=float), 1.2 * peak)
     event_times = sorted(float(e["t"]) for e in run.events)
     vertical = sorted(
         float(np.asarray(ln.get_xdata(), dtype=float)[0])
@@ -157,7 +170,7 @@ def test_force_figure_draws_force_limit_and_event_lines(run: RunRecord) -> None:
         if len(ln.get_xdata()) == 2 and np.ptp(np.asarray(ln.get_xdata(), dtype=float)) == 0
     )
     assert vertical == pytest.approx(event_times)
-    assert ax.get_ylim()[1] > 20.0
+    assert ax.get_ylim()[1] > 1.2 * peak
 
 
 def test_force_figure_plots_tared_measured_and_true_force_in_uN(run: RunRecord) -> None:

@@ -133,8 +133,11 @@ def test_force_limit_event_is_the_first_sample_over_the_limit(
     truth = read_truth(run_dir)
     y = truth["stage_actual"][:, 1]
     assert np.ptp(y[event["stop_sample"] + 200 :]) < 0.01e-6  # still: motion stopped
-    # No transition into the push's successors.
-    assert all(r["to"] != "retract" for r in read_transitions(run_dir))
+    # No transition into the push's successors: the push ends in aborted, on the event.
+    transitions = read_transitions(run_dir)
+    assert all(r["to"] != "retract" for r in transitions)
+    assert (transitions[-1]["from"], transitions[-1]["to"]) == ("push", "aborted")
+    assert transitions[-1]["event"] == "force_limit"
 
 
 @pytest.fixture(scope="module")
@@ -156,3 +159,16 @@ def test_travel_limit_aborts_before_the_push_moves(travel_run: tuple[Path, Any])
     assert contact["stop_sample"] < len(sig["t"]) <= contact["stop_sample"] + 500
     assert "force_limit" not in s.events
     assert_complete(run_dir)
+
+
+def test_travel_limit_is_an_event_and_the_machine_ends_aborted(
+    travel_run: tuple[Path, Any],
+) -> None:
+    run_dir, experiment = travel_run
+    (refused,) = [e for e in read_events(run_dir) if e["type"] == "travel_limit"]
+    assert "travel limit: y target" in refused["detail"]
+    assert refused["target_um"][1] > experiment.limits.travel.y[1] * 1e6
+    assert refused["state"].endswith("push")
+    last = read_transitions(run_dir)[-1]
+    assert (last["from"], last["to"], last["event"]) == ("push", "aborted", "travel_limit")
+    assert last["t"] == pytest.approx(refused["t"])

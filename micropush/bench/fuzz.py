@@ -1,0 +1,307 @@
+"""``micropush bench fuzz``: mutated YAML files must be refused or accepted, never crash.
+
+Every shipped experiment, macro and hardware profile is mutated at random
+(:func:`mutate`): keys dropped, misspelt or doubled; values replaced by other types,
+non-finite or huge numbers, wrong or exploding units, long strings, deep nesting or huge
+counts; the structure changed; the text cut short, re-encoded (Latin-1, UTF-16), filled
+with control bytes or given an alias bomb. Each input goes through ``micropush
+validate`` in this process (:func:`decide`), and an experiment that validates has its
+simulated rig built as well (where a count's size would show). The verdict holds if the
+exit status is 0 or 2, no traceback or ``internal error`` is printed, and the input is
+decided within :data:`TIME_LIMIT_S`; the process's peak resident memory is reported.
+
+The test suite drives :func:`mutate` from hypothesis; the bench from ``random``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import random
+import resource
+import signal
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import yaml
+
+from micropush.resources import KINDS, builtin_dir
+
+__all__ = ["TIME_LIMIT_S", "Verdict", "bench_fuzz", "decide", "mutate", "shipped_files"]
+
+#: Seconds within which every input must be decided.
+TIME_LIMIT_S = 2.0
+
+_WRONG_VALUES: tuple[Any, ...] = (
+    None,
+    True,
+    0,
+    -1,
+    10**9,
+    10**400,
+    1e308,
+    float("inf"),
+    float("-inf"),
+    float("nan"),
+    "",
+    "x" * 10_000,
+    "5 kg",
+    "9**9**9 uN",
+    "1e999 um",
+    "-3 mm/s",
+    "nan deg",
+    "10 um * 1e9",
+    "()",
+    [],
+    {},
+    [1, 2, 3],
+    {"a": 1},
+    "\x00\x01",
+    "🙂 µm",
+)
+
+
+def shipped_files() -> list[Path]:
+    """Every YAML file shipped in ``experiments/``, ``macros/`` and ``hardware_profiles/``."""
+    return sorted(p for kind in KINDS for p in builtin_dir(kind).glob("*.yaml"))
+
+
+def _paths(data: Any) -> Iterator[tuple[Any, ...]]:
+    """Every path into ``data``, the root first (no recursion: data may nest deeply)."""
+    stack: list[tuple[tuple[Any, ...], Any]] = [((), data)]
+    while stack:
+        at, value = stack.pop()
+        yield at
+        if isinstance(value, dict):
+            stack.extend(((*at, k), v) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend(((*at, i), v) for i, v in enumerate(value))
+
+
+def _get(data: Any, path: tuple[Any, ...]) -> Any:
+    for p in path:
+        data = data[p]
+    return data
+
+
+def _set(data: Any, path: tuple[Any, ...], value: Any) -> Any:
+    if not path:
+        return value
+    _get(data, path[:-1])[path[-1]] = value
+    return data
+
+
+def _nested(depth: int) -> Any:
+    value: Any = 1
+    for _ in range(depth):
+        value = {"a": value}
+    return value
+
+
+def _tree_mutation(data: Any, rng: random.Random) -> Any:
+    paths = list(_paths(data))
+    path = rng.choice(paths)
+    parent = _get(data, path[:-1]) if path else None
+    choice = rng.randrange(9)
+    if choice == 0 and path and isinstance(parent, dict):
+        del parent[path[-1]]
+    elif choice == 1 and path and isinstance(parent, dict):
+        key = str(path[-1])
+        parent[key[:-1] + rng.choice("aeiouxz_") if key else "x"] = parent.pop(path[-1])
+    elif choice == 2:
+        data = _set(data, path, rng.choice(_WRONG_VALUES))
+    elif choice == 3:
+        data = _set(data, path, _nested(rng.choice((50, 200, 500, 2000))))
+    elif choice == 4:
+        data = _set(data, path, [_get(data, path)] * rng.choice((1, 2, 1000)))
+    elif choice == 5:
+        old = _get(data, path)
+        if isinstance(old, int | float) and not isinstance(old, bool):
+            data = _set(data, path, old * rng.choice((-1, 0, 1e6, 1e12, 1e300)))
+        elif isinstance(old, str) and " " in old:
+            _number, unit = old.split(" ", 1)
+            data = _set(data, path, f"{rng.choice(('1e300', '-0', 'inf', '2**99'))} {unit}")
+        else:
+            data = _set(data, path, 100_000_000)
+    elif choice == 6 and isinstance(_get(data, path), dict):
+        _get(data, path)[rng.choice(("count", "modes", "states", "max_visits", "extra"))] = (
+            rng.choice((10**8, 10**12, -5, "many"))
+        )
+    elif choice == 7:
+        data = _set(data, path, str(_get(data, path)))
+    else:
+        data = _set(data, path, rng.choice((["a"] * 5, {"k": None}, 3.5)))
+    return data
+
+
+def _alias_bomb(levels: int) -> str:
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, levels):
+        refs = ", ".join([f"*a{i - 1}"] * 10)
+        lines.append(f"a{i}: &a{i} [{refs}]")
+    return "\n".join(lines) + "\n"
+
+
+def _text_mutation(text: str, rng: random.Random) -> bytes:
+    choice = rng.randrange(8)
+    if choice == 0:
+        return text[: rng.randrange(len(text) + 1)].encode()
+    if choice == 1:
+        lines = text.splitlines(keepends=True)
+        i = rng.randrange(len(lines) + 1)
+        return "".join([*lines[:i], "comment: café ÷ µ\n", *lines[i:]]).encode("latin-1", "replace")
+    if choice == 2:
+        return ("description: µm über\n" + text).encode("utf-16")
+    if choice == 3:
+        i = rng.randrange(len(text) + 1)
+        return (
+            text[:i]
+            + rng.choice(("\x00", "\x07", "\t", "\r", "\ufeff", "{", "&x", "*y"))
+            + text[i:]
+        ).encode("utf-8", "replace")
+    if choice == 4:
+        return (_alias_bomb(rng.choice((4, 6, 9))) + text).encode()
+    if choice == 5:
+        lines = text.splitlines(keepends=True)
+        if lines:
+            line = rng.choice(lines)
+            return (text + line).encode()  # a key given twice, or a stray line
+        return text.encode()
+    if choice == 6:
+        return ("[" * rng.choice((100, 1000, 10_000)) + "\n" + text).encode()
+    return (text + "\n" + "x: " + "y" * rng.choice((10**3, 10**5, 2 * 10**6)) + "\n").encode()
+
+
+def mutate(source: Path, rng: random.Random) -> bytes:
+    """One mutated version of the YAML file ``source``, as the bytes of a file."""
+    text = source.read_text(encoding="utf-8")
+    if rng.random() < 0.3:
+        return _text_mutation(text, rng)
+    data = yaml.safe_load(text)
+    for _ in range(rng.choice((1, 1, 2, 3))):
+        data = _tree_mutation(data, rng)
+    try:
+        return yaml.safe_dump(data, sort_keys=False, allow_unicode=True).encode()
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return text.encode()
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """How one input was decided."""
+
+    status: int
+    seconds: float
+    traceback: bool
+    output: str
+
+    @property
+    def ok(self) -> bool:
+        """Exit 0 or 2, no traceback or internal error, and decided in time."""
+        return self.status in (0, 2) and not self.traceback and self.seconds <= TIME_LIMIT_S
+
+
+class _TooLong(BaseException):
+    """An input undecided past its time (not an Exception: nothing may catch it)."""
+
+
+@contextlib.contextmanager
+def _deadline(seconds: float) -> Iterator[None]:
+    """Interrupt the block after ``seconds`` (main thread, POSIX), so a hang is a verdict."""
+    if not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def ring(_signum: int, _frame: FrameType | None) -> None:
+        raise _TooLong
+
+    previous = signal.signal(signal.SIGALRM, ring)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def decide(path: Path, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
+    """Validate ``path`` as ``micropush validate`` does (and build the simulated rig of an
+    experiment that validates); time it and capture what it prints."""
+    from micropush.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    t0 = time.perf_counter()
+    try:
+        with (
+            _deadline(hang_after_s),
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+        ):
+            status = main(["validate", str(path)])
+            if status == 0:
+                _build_rig(path)
+    except _TooLong:
+        status = -1
+        err.write(f"undecided after {hang_after_s:g} s\n")
+    seconds = time.perf_counter() - t0
+    text = out.getvalue() + err.getvalue()
+    return Verdict(status, seconds, "Traceback" in text or "internal error" in text, text[-2000:])
+
+
+def _build_rig(path: Path) -> None:
+    """Build and open the simulated rig of an experiment (nothing for other files)."""
+    from micropush.hardware.registry import make_rig
+    from micropush.loader import load_any, resolve_profile
+
+    kind, spec = load_any(path)
+    if kind != "experiment":
+        return
+    profile = resolve_profile(spec.profile, base_dir=path.parent)  # type: ignore[union-attr]
+    rig = make_rig(profile, spec, spec.seed)  # type: ignore[union-attr]
+    with rig:
+        rig.read(1)
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
+
+
+def bench_fuzz(
+    n: int = 1000, seed: int = 0, on_failure: Callable[[Path, bytes, Verdict], None] | None = None
+) -> dict[str, Any]:
+    """Decide ``n`` mutated inputs; count tracebacks, exit-3s and slow inputs."""
+    rng = random.Random(seed)
+    files = shipped_files()
+    tracebacks = exit3 = slow = other = 0
+    max_s = 0.0
+    with tempfile.TemporaryDirectory(prefix="micropush-fuzz-") as tmp:
+        for i in range(n):
+            source = rng.choice(files)
+            data = mutate(source, rng)
+            path = Path(tmp) / f"{i:06d}-{source.name}"
+            path.write_bytes(data)
+            verdict = decide(path)
+            max_s = max(max_s, verdict.seconds)
+            tracebacks += verdict.traceback
+            exit3 += verdict.status == 3
+            slow += verdict.seconds > TIME_LIMIT_S
+            other += verdict.status not in (0, 2, 3)
+            if not verdict.ok and on_failure is not None:
+                on_failure(source, data, verdict)
+            path.unlink()
+    return {
+        "inputs": n,
+        "tracebacks": tracebacks,
+        "exit3": exit3,
+        "other_exit": other,
+        "slow": slow,
+        "max_s": max_s,
+        "max_rss_mb": _peak_rss_mb(),
+    }
