@@ -213,7 +213,10 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "of the default condition and print them",
     )
     parser.add_argument(
-        "--jobs", type=int, default=None, help="detectors: processes making runs (default: cores)"
+        "--jobs",
+        type=int,
+        default=None,
+        help="detectors, fuzz: worker processes (default: cores)",
     )
     parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
@@ -237,6 +240,10 @@ def _bench(args: argparse.Namespace) -> int:
     """Measure performance figures; see micropush.bench."""
     if args.seeds is not None and args.seeds < 1:
         raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
+    if args.first_seed is not None and args.first_seed < 0:
+        raise ConfigError(Issue("command line", 0, 0, "--first-seed", "expected a seed >= 0"))
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(Issue("command line", 0, 0, "--jobs", "expected at least 1"))
     if args.what == "stops":
         from micropush.bench.stops import bench_stops, format_stops, public
 
@@ -303,7 +310,8 @@ def _bench_fuzz(args: argparse.Namespace) -> int:
             keep.mkdir(parents=True, exist_ok=True)
             (keep / f"{len(list(keep.iterdir())):05d}-{source.name}").write_bytes(data)
 
-    figures = bench_fuzz(n=args.n, seed=args.first_seed or 0, on_failure=failed)
+    jobs = args.jobs or os.cpu_count() or 1
+    figures = bench_fuzz(n=args.n, seed=args.first_seed or 0, on_failure=failed, jobs=jobs)
     return _print_figures(figures, args.json)
 
 
@@ -435,12 +443,18 @@ def _detect(args: argparse.Namespace) -> int:
     from micropush.loader import load_profile, resolve_profile
     from micropush.report.detect import detect_trace, read_trace
 
+    tare = _quantity_option(args.tare, "time", "--tare")
+    if not tare > 0:
+        raise ConfigError(Issue("command line", 0, 0, "--tare", "expected a duration > 0"))
+    speed = _quantity_option(args.speed, "velocity", "--speed") if args.speed else 0.0
+    if not speed >= 0:
+        raise ConfigError(Issue("command line", 0, 0, "--speed", "expected a speed >= 0"))
     trace = read_trace(
         args.file,
         time_unit=args.time_unit,
         force_unit=args.force_unit,
-        tare_s=_quantity_option(args.tare, "time", "--tare"),
-        speed_m_per_s=_quantity_option(args.speed, "velocity", "--speed") if args.speed else 0.0,
+        tare_s=tare,
+        speed_m_per_s=speed,
     )
     if args.profile is not None:
         profile = resolve_profile(args.profile, file="--profile")
@@ -577,6 +591,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if handler is None:
         parser.print_help(sys.stderr)
         return EXIT_CONFIG
+    from micropush.runtime.recorder import left_unclean
+
+    unclean_before = len(left_unclean())
     try:
         status = handler(args)
     except MicropushError as e:
@@ -593,17 +610,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"internal error: {type(e).__name__}: {e}", file=sys.stderr)
         print("rerun with --debug for a traceback", file=sys.stderr)
         return EXIT_INTERNAL
-    _exit_now_if_hdf5_failed(status)
-    return status
-
-
-def _exit_now_if_hdf5_failed(status: int) -> None:
-    """End the process at once after an HDF5 write failed (see
-    :func:`micropush.runtime.recorder.left_unclean`): its broken file must not be freed
-    at interpreter exit."""
-    from micropush.runtime.recorder import left_unclean
-
-    if left_unclean():
+    if len(left_unclean()) > unclean_before:
+        # An HDF5 write failed in this command (see left_unclean): its broken file must
+        # not be freed at interpreter exit, so end the process now.
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
+    return status

@@ -232,8 +232,15 @@ def _compose(text: str, file: str) -> Node | None:
         loader = _Loader(text)
     except yaml.reader.ReaderError as e:
         line, column = _position(text, e.position)
+        char = e.character if isinstance(e.character, str) else chr(e.character)
         raise ConfigError(
-            Issue(file, line, column, "", f"a character YAML does not allow: {e.character!r}")
+            Issue(
+                file,
+                line,
+                column,
+                "",
+                f"a character YAML does not allow: {char!r} (U+{ord(char):04X})",
+            )
         ) from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark

@@ -59,6 +59,21 @@ def test_bench_unknown_target_is_a_usage_error(capsys: pytest.CaptureFixture[str
             ["bench", "detectors", "--seeds", "-3"],
             "command line: --seeds: expected at least 1 seed",
         ),
+        (
+            ["bench", "stops", "--first-seed", "-1"],
+            "command line: --first-seed: expected a seed >= 0",
+        ),
+        (
+            ["bench", "detectors", "--first-seed", "-1"],
+            "command line: --first-seed: expected a seed >= 0",
+        ),
+        (["bench", "interrupt", "--runs", "0"], "command line: --runs: expected at least 1 run"),
+        (["bench", "fuzz", "--n", "0"], "command line: --n: expected at least 1 input"),
+        (["detect", "x.csv", "--tare", "-1 ms"], "command line: --tare: expected a duration > 0"),
+        (
+            ["detect", "x.csv", "--speed", "-1 mm/s"],
+            "command line: --speed: expected a speed >= 0",
+        ),
     ],
 )
 def test_bench_arguments_out_of_range_are_one_line_and_exit_2(

@@ -152,7 +152,19 @@ def _judge_interrupt(
 
 
 def _can_mount() -> bool:
-    return sys.platform.startswith("linux") and os.geteuid() == 0 and shutil.which("mount")
+    """Whether this process may mount a tmpfs (tried once, on an empty directory)."""
+    if not (sys.platform.startswith("linux") and os.geteuid() == 0 and shutil.which("mount")):
+        return False
+    with tempfile.TemporaryDirectory(prefix="micropush-mount-") as probe:
+        tried = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", probe],
+            capture_output=True,
+            check=False,
+        )
+        if tried.returncode != 0:
+            return False
+        subprocess.run(["umount", probe], capture_output=True, check=False)
+    return True
 
 
 def bench_disk_full(

@@ -10,16 +10,20 @@ simulated rig built as well (where a count's size would show). The verdict holds
 exit status is 0 or 2, no traceback or ``internal error`` is printed, and the input is
 decided within :data:`TIME_LIMIT_S`; the process's peak resident memory is reported.
 
-The test suite drives :func:`mutate` from hypothesis; the bench from ``random``.
+The test suite drives :func:`mutate` from hypothesis; the bench from ``random``, in
+worker processes of :data:`CHUNK` inputs each.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import json
+import math
 import random
 import resource
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from micropush.loader import MAX_FILE_BYTES
 from micropush.resources import KINDS, builtin_dir
 
 __all__ = ["TIME_LIMIT_S", "Verdict", "bench_fuzz", "decide", "mutate", "shipped_files"]
@@ -72,16 +77,40 @@ def shipped_files() -> list[Path]:
     return sorted(p for kind in KINDS for p in builtin_dir(kind).glob("*.yaml"))
 
 
+#: Most paths into a document a mutation chooses from (repeated lists multiply them).
+_MAX_PATHS = 20_000
+
+
 def _paths(data: Any) -> Iterator[tuple[Any, ...]]:
-    """Every path into ``data``, the root first (no recursion: data may nest deeply)."""
+    """Paths into ``data``, the root first, at most :data:`_MAX_PATHS` (no recursion:
+    data may nest deeply)."""
     stack: list[tuple[tuple[Any, ...], Any]] = [((), data)]
-    while stack:
+    count = 0
+    while stack and count < _MAX_PATHS:
+        count += 1
         at, value = stack.pop()
         yield at
+        if len(stack) > _MAX_PATHS:
+            continue
         if isinstance(value, dict):
             stack.extend(((*at, k), v) for k, v in value.items())
         elif isinstance(value, list):
             stack.extend(((*at, i), v) for i, v in enumerate(value))
+
+
+def _too_big(data: Any, cap: int = 200_000) -> bool:
+    """Whether ``data`` holds more than ``cap`` values (counting repeats)."""
+    stack, count = [data], 0
+    while stack:
+        value = stack.pop()
+        count += 1
+        if count > cap:
+            return True
+        if isinstance(value, dict):
+            stack.extend(value.values())
+        elif isinstance(value, list):
+            stack.extend(value)
+    return False
 
 
 def _get(data: Any, path: tuple[Any, ...]) -> Any:
@@ -184,12 +213,14 @@ def mutate(source: Path, rng: random.Random) -> bytes:
     if rng.random() < 0.3:
         return _text_mutation(text, rng)
     data = yaml.safe_load(text)
-    for _ in range(rng.choice((1, 1, 2, 3))):
-        data = _tree_mutation(data, rng)
     try:
+        for _ in range(rng.choice((1, 1, 2, 3))):
+            data = _tree_mutation(data, rng)
+            if _too_big(data):  # repeated lists of repeated lists: a file far too big
+                return (text + "x: " + "y" * 2 * MAX_FILE_BYTES + "\n").encode()
         return yaml.safe_dump(data, sort_keys=False, allow_unicode=True).encode()
-    except (yaml.YAMLError, RecursionError, ValueError):
-        return text.encode()
+    except (yaml.YAMLError, RecursionError, ValueError):  # nested too deep to write
+        return ("description: " + "[" * 2000 + "\n" + text).encode()
 
 
 @dataclass(frozen=True)
@@ -273,35 +304,133 @@ def _peak_rss_mb() -> float:
     return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
 
 
-def bench_fuzz(
-    n: int = 1000, seed: int = 0, on_failure: Callable[[Path, bytes, Verdict], None] | None = None
-) -> dict[str, Any]:
-    """Decide ``n`` mutated inputs; count tracebacks, exit-3s and slow inputs."""
-    rng = random.Random(seed)
+#: Inputs decided by one worker process: the process's peak memory is then the imports'
+#: and the worst input's, not what thousands of inputs leave on the heap.
+CHUNK = 500
+
+
+def _chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
+    """Decide ``n`` inputs drawn from the stream ``(seed, index)``; each input is written
+    to ``work`` before it is decided, so the one that kills a worker is known."""
+    rng = random.Random(f"{seed}:{index}")
     files = shipped_files()
-    tracebacks = exit3 = slow = other = 0
+    counts = {"tracebacks": 0, "exit3": 0, "other_exit": 0, "slow": 0}
     max_s = 0.0
-    with tempfile.TemporaryDirectory(prefix="micropush-fuzz-") as tmp:
-        for i in range(n):
-            source = rng.choice(files)
-            data = mutate(source, rng)
-            path = Path(tmp) / f"{i:06d}-{source.name}"
-            path.write_bytes(data)
-            verdict = decide(path)
-            max_s = max(max_s, verdict.seconds)
-            tracebacks += verdict.traceback
-            exit3 += verdict.status == 3
-            slow += verdict.seconds > TIME_LIMIT_S
-            other += verdict.status not in (0, 2, 3)
-            if not verdict.ok and on_failure is not None:
-                on_failure(source, data, verdict)
-            path.unlink()
+    failures: list[dict[str, Any]] = []
+    for _ in range(n):
+        source = rng.choice(files)
+        data = mutate(source, rng)
+        path = work / f"input-{source.name}"
+        for old in work.glob("input-*"):
+            old.unlink()
+        path.write_bytes(data)
+        verdict = decide(path)
+        max_s = max(max_s, verdict.seconds)
+        counts["tracebacks"] += verdict.traceback
+        counts["exit3"] += verdict.status == 3
+        counts["slow"] += verdict.seconds > TIME_LIMIT_S
+        counts["other_exit"] += verdict.status not in (0, 2, 3)
+        if not verdict.ok:
+            failures.append(
+                {"source": str(source), "data": data.hex(), "verdict": verdict.__dict__}
+            )
+    for old in work.glob("input-*"):
+        old.unlink()
     return {
+        **counts,
         "inputs": n,
-        "tracebacks": tracebacks,
-        "exit3": exit3,
-        "other_exit": other,
-        "slow": slow,
         "max_s": max_s,
         "max_rss_mb": _peak_rss_mb(),
+        "failures": failures,
+    }
+
+
+def _worker(argv: list[str]) -> None:
+    """Entry of a worker process: ``SEED INDEX N WORKDIR``; writes ``result.json``."""
+    seed, index, n, work = int(argv[0]), int(argv[1]), int(argv[2]), Path(argv[3])
+    result = _chunk(seed, index, n, work)
+    (work / "result.json").write_text(json.dumps(result), encoding="utf-8")
+
+
+def _run_chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
+    """One chunk in a fresh process; a worker that dies is a crash, its input kept."""
+    work.mkdir(parents=True)
+    code = "import sys; from micropush.bench.fuzz import _worker; _worker(sys.argv[1:])"
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(seed), str(index), str(n), str(work)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    result_file = work / "result.json"
+    if proc.returncode == 0 and result_file.is_file():
+        result: dict[str, Any] = json.loads(result_file.read_text(encoding="utf-8"))
+        return result
+    crashed = sorted(work.glob("input-*"))
+    failure = {
+        "source": crashed[0].name.removeprefix("input-") if crashed else "?",
+        "data": crashed[0].read_bytes().hex() if crashed else "",
+        "verdict": {
+            "status": proc.returncode,
+            "seconds": math.nan,
+            "traceback": True,
+            "output": proc.stderr[-2000:],
+        },
+    }
+    return {
+        "tracebacks": 1,
+        "exit3": 0,
+        "other_exit": 1,
+        "slow": 0,
+        "inputs": 0,
+        "max_s": 0.0,
+        "max_rss_mb": 0.0,
+        "failures": [failure],
+        "crashed": 1,
+    }
+
+
+def bench_fuzz(
+    n: int = 1000,
+    seed: int = 0,
+    on_failure: Callable[[Path, bytes, Verdict], None] | None = None,
+    jobs: int = 1,
+) -> dict[str, Any]:
+    """Decide ``n`` mutated inputs, :data:`CHUNK` per fresh worker process, ``jobs`` at a
+    time; count tracebacks, exit-3s, slow inputs and crashed workers, and the workers'
+    peak memory."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    sizes = [min(CHUNK, n - start) for start in range(0, n, CHUNK)]
+    totals: dict[str, Any] = {"tracebacks": 0, "exit3": 0, "other_exit": 0, "slow": 0}
+    decided = crashes = 0
+    max_s = max_rss = 0.0
+    with (
+        tempfile.TemporaryDirectory(prefix="micropush-fuzz-") as tmp,
+        ThreadPoolExecutor(max_workers=jobs) as pool,
+    ):
+        futures = [
+            pool.submit(_run_chunk, seed, k, size, Path(tmp) / f"chunk{k}")
+            for k, size in enumerate(sizes)
+        ]
+        for future in futures:
+            part = future.result()
+            for key in totals:
+                totals[key] += part[key]
+            decided += part["inputs"]
+            crashes += part.get("crashed", 0)
+            max_s = max(max_s, part["max_s"])
+            max_rss = max(max_rss, part["max_rss_mb"])
+            for failure in part["failures"]:
+                if on_failure is not None:
+                    v = failure["verdict"]
+                    verdict = Verdict(v["status"], v["seconds"], v["traceback"], v["output"])
+                    on_failure(Path(failure["source"]), bytes.fromhex(failure["data"]), verdict)
+    return {
+        "inputs": n,
+        "decided": decided,
+        **totals,
+        "crashed_workers": crashes,
+        "max_s": max_s,
+        "max_rss_mb": max_rss,
     }

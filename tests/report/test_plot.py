@@ -119,6 +119,31 @@ def test_not_a_run_directory_is_a_one_line_config_error(
     assert not (bad / FORCE_FILE).exists()
 
 
+def test_a_crashed_run_is_plotted_up_to_its_last_flush_and_says_so(
+    run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    crashed = tmp_path / "crashed"
+    shutil.copytree(run_dir, crashed)
+    (crashed / "summary.json").unlink()
+    for name in PLOTS:
+        (crashed / name).unlink(missing_ok=True)
+    assert main(["plot", str(crashed)]) == 0
+    out, err = capsys.readouterr()
+    assert err.strip() == (
+        f"notice: {crashed} has no summary.json: the run crashed or is still going; "
+        "plotting its record up to the last flush"
+    )
+    assert out.split() == [str(crashed / name) for name in PLOTS]
+    record = load_run(crashed)
+    assert record.summary.reason.startswith("crashed: no summary.json")
+    assert record.summary.experiment == "push_once" and record.summary.seed == 1
+    assert record.summary.force_limit_uN == pytest.approx(20.0)
+    title = force_figure(record)._suptitle.get_text()  # type: ignore[union-attr]
+    assert "crashed" in title
+    for name in PLOTS:
+        check_png(crashed / name)
+
+
 def test_a_signal_in_an_unexpected_unit_is_refused(
     run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -58,7 +58,10 @@ def test_readers_take_the_committed_rows_of_a_file_caught_between_two_writes(
     assert {k: len(v) for k, v in signals.items()} == {"t": 100, "force": 100}
 
 
-def test_a_failed_write_rolls_every_channel_back(tmp_path: Path) -> None:
+def test_a_failed_write_rolls_every_channel_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(recorder_module, "_UNCLEAN", [])  # this test's broken file only
     rec = Recorder(tmp_path / "run", CHANNELS, None, flush_interval_s=1.0)
     rec.append(_block(0, 100), 0.01)
     rec.flush()
@@ -78,6 +81,7 @@ def test_a_failed_write_rolls_every_channel_back(tmp_path: Path) -> None:
     finally:
         pytest.MonkeyPatch().setattr(type(ds), "__setitem__", real)
     rec.close()
+    assert recorder_module.left_unclean() == [rec.signals_path]
     with h5py.File(rec.signals_path, "r", swmr=True) as f:
         assert len(f["samples/t"]) == len(f["samples/force"]) == 100
 
