@@ -38,7 +38,15 @@ import yaml
 from micropush.loader import MAX_FILE_BYTES
 from micropush.resources import KINDS, builtin_dir
 
-__all__ = ["TIME_LIMIT_S", "Verdict", "bench_fuzz", "decide", "mutate", "shipped_files"]
+__all__ = [
+    "TIME_LIMIT_S",
+    "Verdict",
+    "bench_fuzz",
+    "decide",
+    "mutate",
+    "shipped_files",
+    "warm_up",
+]
 
 #: Seconds within which every input must be decided.
 TIME_LIMIT_S = 2.0
@@ -285,6 +293,13 @@ def decide(path: Path, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
     return Verdict(status, seconds, "Traceback" in text or "internal error" in text, text[-2000:])
 
 
+def warm_up() -> None:
+    """Decide each shipped file once, untimed: the first rig built in a process loads
+    (or, on a fresh install, compiles) the simulator's kernels, which is no input's cost."""
+    for source in shipped_files():
+        decide(source, hang_after_s=600.0)
+
+
 def _build_rig(path: Path) -> None:
     """Build and open the simulated rig of an experiment (nothing for other files)."""
     from micropush.hardware.registry import make_rig
@@ -314,6 +329,7 @@ def _chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
     to ``work`` before it is decided, so the one that kills a worker is known."""
     rng = random.Random(f"{seed}:{index}")
     files = shipped_files()
+    warm_up()
     counts = {"tracebacks": 0, "exit3": 0, "other_exit": 0, "slow": 0}
     max_s = 0.0
     failures: list[dict[str, Any]] = []

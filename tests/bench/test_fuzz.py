@@ -11,10 +11,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from micropush.bench.fuzz import TIME_LIMIT_S, decide, mutate, shipped_files
+from micropush.bench.fuzz import TIME_LIMIT_S, decide, mutate, shipped_files, warm_up
 from micropush.cli import main
 
 FILES = shipped_files()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _kernels_loaded() -> None:
+    warm_up()  # a fresh install compiles the simulator here, not inside a timed input
 
 
 def test_every_kind_of_shipped_file_is_fuzzed() -> None:
