@@ -173,6 +173,17 @@ def _position(raw: bytes | str, offset: int) -> tuple[int, int]:
     return line, offset - start + 1
 
 
+def _invalid(file: str, e: yaml.MarkedYAMLError) -> ConfigError:
+    mark = e.problem_mark or e.context_mark
+    line, column = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+    problem = e.problem or e.context or "cannot parse"
+    return ConfigError(Issue(file, line, column, "", f"invalid YAML: {problem}"))
+
+
+def _at_mark(file: str, mark: yaml.Mark, text: str) -> ConfigError:
+    return ConfigError(Issue(file, mark.line + 1, mark.column + 1, "", text))
+
+
 def _check_shape(text: str, file: str) -> None:
     """Refuse, before anything is built, a document nested deeper than :data:`MAX_DEPTH`
     or expanding to more than :data:`MAX_VALUES` values (an alias bomb), at the place it
@@ -191,16 +202,7 @@ def _check_shape(text: str, file: str) -> None:
             grew = anchored.get(ev.anchor, 1)
         elif isinstance(ev, yaml.CollectionStartEvent):
             if len(sizes) > MAX_DEPTH:
-                mark = ev.start_mark
-                raise ConfigError(
-                    Issue(
-                        file,
-                        mark.line + 1,
-                        mark.column + 1,
-                        "",
-                        f"nested more than {MAX_DEPTH} levels deep",
-                    )
-                )
+                raise _at_mark(file, ev.start_mark, f"nested more than {MAX_DEPTH} levels deep")
             sizes.append(1)
             anchors_at.append(ev.anchor)
             total += 1
@@ -214,15 +216,10 @@ def _check_shape(text: str, file: str) -> None:
             sizes[-1] += grew
             total += grew
         if total > MAX_VALUES:
-            mark = ev.start_mark
-            raise ConfigError(
-                Issue(
-                    file,
-                    mark.line + 1,
-                    mark.column + 1,
-                    "",
-                    f"expands to more than {MAX_VALUES} values (aliases of aliases?)",
-                )
+            raise _at_mark(
+                file,
+                ev.start_mark,
+                f"expands to more than {MAX_VALUES} values (aliases of aliases?)",
             )
 
 
@@ -243,17 +240,11 @@ def _compose(text: str, file: str) -> Node | None:
             )
         ) from None
     except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line, column = (mark.line + 1, mark.column + 1) if mark else (1, 1)
-        problem = e.problem or e.context or "cannot parse"
-        raise ConfigError(Issue(file, line, column, "", f"invalid YAML: {problem}")) from None
+        raise _invalid(file, e) from None
     try:
         return loader.get_single_node()
     except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line, column = (mark.line + 1, mark.column + 1) if mark else (1, 1)
-        problem = e.problem or e.context or "cannot parse"
-        raise ConfigError(Issue(file, line, column, "", f"invalid YAML: {problem}")) from None
+        raise _invalid(file, e) from None
     except yaml.YAMLError:
         raise _whole_file(file, "not a YAML file: unreadable characters") from None
     finally:

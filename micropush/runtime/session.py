@@ -178,6 +178,22 @@ def run_experiment(
     )
     truth.recorder = recorder
     ex: Executor | None = None
+
+    def summarise(status: str, reason: str) -> Summary:
+        return _summary(
+            experiment,
+            profile,
+            rig,
+            ex,
+            truth,
+            status,
+            reason,
+            seed,
+            time.perf_counter() - wall0,
+            limits,
+            recorder,
+        )
+
     with recorder:
         pacer = WallPacer() if getattr(profile, "pacing", "virtual") == "wall" else None
         status, reason = "aborted", ""
@@ -214,59 +230,22 @@ def run_experiment(
         except MicropushError as exc:
             status, reason = "aborted", f"{type(exc).__name__}: {exc}"
         except KeyboardInterrupt:
+            asked = stop.reason if stop is not None and stop.requested else "interrupted"
             _finish_anyway(
                 recorder,
-                _summary(
-                    experiment,
-                    profile,
-                    rig,
-                    ex,
-                    truth,
-                    "aborted",
-                    (stop.reason if stop is not None and stop.requested else "interrupted")
-                    + "; the shutdown was cut short by a further SIGINT",
-                    seed,
-                    time.perf_counter() - wall0,
-                    limits,
-                    recorder,
-                ),
+                summarise("aborted", f"{asked}; the shutdown was cut short by a further SIGINT"),
             )
             raise
         except BaseException as exc:
             # the rig is closed (motion stopped); keep the record readable, say why,
             # and let the caller see the error
             _finish_anyway(
-                recorder,
-                _summary(
-                    experiment,
-                    profile,
-                    rig,
-                    ex,
-                    truth,
-                    "aborted",
-                    f"internal error: {type(exc).__name__}: {exc}",
-                    seed,
-                    time.perf_counter() - wall0,
-                    limits,
-                    recorder,
-                ),
+                recorder, summarise("aborted", f"internal error: {type(exc).__name__}: {exc}")
             )
             raise
         if stop is not None and stop.requested and reason.startswith("interrupted"):
             reason = stop.reason  # with any signal that came during the shutdown
-        summary = _summary(
-            experiment,
-            profile,
-            rig,
-            ex,
-            truth,
-            status,
-            reason,
-            seed,
-            time.perf_counter() - wall0,
-            limits,
-            recorder,
-        )
+        summary = summarise(status, reason)
         try:
             recorder.finish(summary)
         except RecordError as exc:
