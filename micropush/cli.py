@@ -184,7 +184,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="first seed of the runs (detectors: default 4000, past the tuning seeds "
-        "0-19, 1000-1039 and 2000-2039; stops: default 0)",
+        "0-19, 1000-1039 and 2000-2039; stops: default 0); interrupt, diskfull, fuzz: the "
+        "seed of their random draws (default 0)",
     )
     parser.add_argument(
         "--conditions",
@@ -204,7 +205,10 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "every contact event is a false alarm (default 600)",
     )
     parser.add_argument(
-        "--cache", metavar="DIR", default=None, help="detectors: keep the runs' traces here"
+        "--cache",
+        metavar="DIR",
+        default=None,
+        help="detectors: keep the runs' traces here; fuzz: keep the inputs that fail here",
     )
     parser.add_argument(
         "--tune-page-hinkley",

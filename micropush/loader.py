@@ -137,7 +137,6 @@ def _read_text(path: FsPath, file: str) -> str:
             file, "the file is UTF-16 (it starts with a UTF-16 byte-order mark); save it as UTF-8"
         )
     if b"\x00" in raw:
-        line, column = _position(raw, raw.index(b"\x00"))
         half = max(1, len(raw) // 2)
         utf16 = max(raw[0::2].count(0), raw[1::2].count(0)) > 0.4 * half
         text = (
@@ -145,32 +144,28 @@ def _read_text(path: FsPath, file: str) -> str:
             if utf16
             else "not a YAML file: binary content (a NUL byte)"
         )
-        raise ConfigError(Issue(file, line, column, "", text))
+        raise _at_offset(file, raw, raw.index(b"\x00"), text)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        line, column = _position(raw, e.start)
-        raise ConfigError(
-            Issue(
-                file,
-                line,
-                column,
-                "",
-                f"not UTF-8: byte 0x{raw[e.start]:02x} (a Latin-1 or Windows-1252 file? "
-                "save it as UTF-8)",
-            )
+        raise _at_offset(
+            file,
+            raw,
+            e.start,
+            f"not UTF-8: byte 0x{raw[e.start]:02x} (a Latin-1 or Windows-1252 file? "
+            "save it as UTF-8)",
         ) from None
     if not text.strip():
         raise _whole_file(file, "file is empty")
     return text
 
 
-def _position(raw: bytes | str, offset: int) -> tuple[int, int]:
-    """1-based (line, column) of ``offset`` in ``raw``."""
+def _at_offset(file: str, raw: bytes | str, offset: int, text: str) -> ConfigError:
+    """An error at 1-based line and column of ``offset`` in the file's ``raw`` content."""
     newline = b"\n" if isinstance(raw, bytes) else "\n"
     line = raw.count(newline, 0, offset) + 1  # type: ignore[arg-type]
     start = raw.rfind(newline, 0, offset) + 1  # type: ignore[arg-type]
-    return line, offset - start + 1
+    return ConfigError(Issue(file, line, offset - start + 1, "", text))
 
 
 def _invalid(file: str, e: yaml.MarkedYAMLError) -> ConfigError:
@@ -228,16 +223,9 @@ def _compose(text: str, file: str) -> Node | None:
         _check_shape(text, file)
         loader = _Loader(text)
     except yaml.reader.ReaderError as e:
-        line, column = _position(text, e.position)
         char = e.character if isinstance(e.character, str) else chr(e.character)
-        raise ConfigError(
-            Issue(
-                file,
-                line,
-                column,
-                "",
-                f"a character YAML does not allow: {char!r} (U+{ord(char):04X})",
-            )
+        raise _at_offset(
+            file, text, e.position, f"a character YAML does not allow: {char!r} (U+{ord(char):04X})"
         ) from None
     except yaml.MarkedYAMLError as e:
         raise _invalid(file, e) from None
