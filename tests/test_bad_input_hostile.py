@@ -72,14 +72,14 @@ def test_a_machine_of_too_many_states_is_refused(
 ) -> None:
     states = [
         f"    s{i}: {{action: {{kind: wait, duration: 1 ms}}, on: {{done: s{i + 1}}}}}"
-        for i in range(300)
+        for i in range(1100)
     ]
-    states.append("    s300: {action: {kind: wait, duration: 1 ms}, on: {done: succeeded}}")
+    states.append("    s1100: {action: {kind: wait, duration: 1 ms}, on: {done: succeeded}}")
     lines = [*BASE[:6], "run:", "  initial: s0", "  states:", *states]
     path = tmp_path / "many.yaml"
     path.write_text("\n".join(lines) + "\n")
     (line,) = _decided_fast(path, capsys)
-    assert line == f"{path}:10:5: run.states: expected at most 200 entries"
+    assert line == f"{path}:10:5: run.states: expected at most 1000 entries"
 
 
 def test_a_latin_1_file_names_the_line_of_its_first_foreign_byte(

@@ -50,7 +50,13 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from micropush.bench.traces import CONDITIONS, Condition, RunTrace, traces_for
+from micropush.bench.traces import (
+    CONDITIONS,
+    Condition,
+    RunTrace,
+    free_air_experiment,
+    traces_for,
+)
 from micropush.errors import ConfigError, Issue
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
@@ -585,6 +591,9 @@ def bench_detectors(
         raise ConfigError(Issue("command line", 0, 0, "--conditions", "expected at least one"))
     if seeds < 1:
         raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
+    if free_air_s > 0:
+        for cond in chosen:
+            free_air_experiment(cond, first_seed, free_air_s)
     profile = profile or _default_profile()
     per: dict[str, dict[str, Any]] = {}
     for cond in chosen:

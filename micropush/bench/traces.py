@@ -43,6 +43,7 @@ from micropush.errors import ConfigError, Issue
 from micropush.signals.context import SensorFacts
 from micropush.signals.events import SAFETY_EVENTS, SIGNAL_EVENTS
 from micropush.signals.replay import Mark, marks_from_records
+from micropush.spec.machine import MAX_STATES
 
 __all__ = [
     "CONDITIONS",
@@ -50,6 +51,7 @@ __all__ = [
     "Condition",
     "RunTrace",
     "condition",
+    "free_air_experiment",
     "free_air_trace",
     "run_trace",
     "traces_for",
@@ -470,11 +472,22 @@ def run_trace(base_profile: Any, cond: Condition, scene: str, seed: int) -> RunT
     return _run(_experiment(cond, scene, seed), _profile(base_profile, cond), seed, cond, scene)
 
 
-def free_air_trace(base_profile: Any, cond: Condition, seed: int, seconds: float) -> RunTrace:
-    """Moves back and forth through free air, 2 mm from the part, at the condition's
-    speed for ``seconds`` (legs of at most 1 mm)."""
-    leg = min(1e-3, cond.speed * seconds)
-    legs = max(1, math.ceil(cond.speed * seconds / leg))
+#: Longest leg of a free-air run, m: its legs stay within the stages' 5 mm of travel.
+FREE_AIR_MAX_LEG = 4e-3
+
+
+def free_air_experiment(cond: Condition, seed: int, seconds: float) -> dict[str, Any]:
+    """The experiment of :func:`free_air_trace`: legs of 1 mm, or as many equal longer
+    ones (at most :data:`FREE_AIR_MAX_LEG`) as a machine may have states."""
+    total = cond.speed * seconds
+    leg = max(min(1e-3, total), total / (MAX_STATES - 1))
+    if leg > FREE_AIR_MAX_LEG:
+        raise _bad(
+            "--free-air",
+            f"{seconds:g} s at {cond.speed * 1e3:g} mm/s is more travel than "
+            f"{MAX_STATES - 1} legs of {FREE_AIR_MAX_LEG * 1e3:g} mm",
+        )
+    legs = max(1, math.ceil(total / leg - 1e-9))
     states: dict[str, Any] = {"tare": {"action": {"kind": "tare"}, "on": {"done": "leg_0"}}}
     for i in range(legs):
         states[f"leg_{i}"] = {
@@ -486,13 +499,19 @@ def free_air_trace(base_profile: Any, cond: Condition, seed: int, seconds: float
             },
             "on": {"done": f"leg_{i + 1}" if i + 1 < legs else "succeeded"},
         }
-    experiment = {
+    return {
         "name": "bench_free_air",
         "seed": seed,
         "workpiece": {"shape": {"rectangle": {"width": "500 um", "height": "500 um"}}},
         "scene": {"pusher_start": ["0 um", "-2 mm"]},
         "run": {"initial": "tare", "states": states},
     }
+
+
+def free_air_trace(base_profile: Any, cond: Condition, seed: int, seconds: float) -> RunTrace:
+    """Moves back and forth through free air, 2 mm from the part, at the condition's
+    speed for ``seconds`` (:func:`free_air_experiment`)."""
+    experiment = free_air_experiment(cond, seed, seconds)
     return _run(experiment, _profile(base_profile, cond), seed, cond, "free_air")
 
 

@@ -16,8 +16,9 @@ from micropush.spec.actions import TERMINALS, ActionSpec, EventName
 from micropush.spec.base import SpecModel
 from micropush.spec.quantities import Scalar
 
-#: Most states a machine may have.
-MAX_STATES = 200
+#: Most states a machine may have (a generated grid of moves fits; a hostile file does
+#: not grow without bound).
+MAX_STATES = 1000
 
 __all__ = ["MachineSpec", "StateSpec", "check_machine"]
 

@@ -24,10 +24,19 @@ from micropush.bench.detectors import (
     score,
     window,
 )
-from micropush.bench.traces import CONDITIONS, DEFAULT, condition, free_air_trace, run_trace
+from micropush.bench.traces import (
+    CONDITIONS,
+    DEFAULT,
+    condition,
+    free_air_experiment,
+    free_air_trace,
+    run_trace,
+)
 from micropush.cli import main
 from micropush.errors import ConfigError
 from micropush.loader import resolve_profile
+from micropush.spec.experiment import ExperimentSpec
+from micropush.spec.machine import MAX_STATES
 
 
 @pytest.fixture(scope="module")
@@ -156,6 +165,25 @@ def test_conditions_by_name_or_written_out() -> None:
         assert err.value.issues[0].field == where
 
 
+@pytest.mark.parametrize("name", sorted(CONDITIONS))
+def test_every_rows_free_air_run_is_a_valid_experiment(name: str) -> None:
+    cond = CONDITIONS[name]
+    raw = free_air_experiment(cond, 4000, 600.0)
+    spec = ExperimentSpec.model_validate(raw)
+    moves = [s.action for n, s in spec.run.states.items() if n.startswith("leg_")]
+    travel = sum(m.distance for m in moves)
+    assert travel == pytest.approx(cond.speed * 600.0, rel=1e-6)
+    assert max(m.distance for m in moves) <= 1e-3 + 1e-12
+
+
+def test_a_long_free_air_run_takes_longer_legs_within_the_states_bound() -> None:
+    raw = free_air_experiment(CONDITIONS["speed_1"], 0, 3000.0)
+    spec = ExperimentSpec.model_validate(raw)
+    assert len(spec.run.states) <= MAX_STATES
+    legs = [s.action.distance for n, s in spec.run.states.items() if n.startswith("leg_")]
+    assert sum(legs) == pytest.approx(3.0, rel=1e-6) and max(legs) > 1e-3
+
+
 def test_bench_report_contract(profile) -> None:  # type: ignore[no-untyped-def]
     report = bench_detectors(
         [CONDITIONS["default"], condition("noise=3")],
@@ -195,6 +223,7 @@ def test_bench_report_contract(profile) -> None:  # type: ignore[no-untyped-def]
         ["--conditions", "noise=-2"],
         ["--conditions", "default", "--seeds", "0"],
         ["--free-air", "-1"],
+        ["--conditions", "speed_1", "--free-air", "1e5"],
     ],
 )
 def test_cli_bench_detectors_bad_input(argv, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
