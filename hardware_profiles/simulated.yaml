@@ -133,6 +133,6 @@ baseline:
 # their filter, hold and arming follow each move's speed and force rate (the
 # stiffness above times the speed); the obstacle detector compares the force with the
 # push's own slip peaks and reads the rhythm of its stick-slip. Chosen on seeds 0-19
-# (the rhythm rules on 1000-1039, the tare's noise floor and the peaks' spread net of
-# the noise on 1000-2039) of `micropush bench detectors --conditions`. A `detectors:`
-# map here replaces them, one detector per name.
+# (the rhythm and plateau rules on 1000-1039, the tare's noise floor and the peaks'
+# spread net of the noise on 1000-2039) of `micropush bench detectors --conditions`.
+# A `detectors:` map here replaces them, one detector per name.

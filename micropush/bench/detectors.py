@@ -85,9 +85,9 @@ __all__ = [
 ]
 
 #: Seed ranges (first, last) the shipped settings were chosen on: every setting on the
-#: first, the envelope's stick-slip rhythm rules on the second, the tare's noise floor
-#: and the envelope's spread net of the noise on the second and third; the bench scores
-#: from SCORING_SEED on.
+#: first, the envelope's stick-slip rhythm and plateau rules on the second, the tare's
+#: noise floor and the envelope's spread net of the noise on the second and third; the
+#: bench scores from SCORING_SEED on.
 TUNING_SEEDS = ((0, 19), (1000, 1039), (2000, 2039))
 SCORING_SEED = 4000
 PAPER, BEST = "paper_ratio", "micropush"

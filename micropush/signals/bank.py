@@ -59,7 +59,7 @@ __all__ = [
 SIGNAL_ZEROED, SIGNAL_TARED, SIGNAL_RAW = 0, 1, 2
 
 #: The most kernel parameters of any detector kind (the envelope's).
-_MAX_PARAMS = 33
+_MAX_PARAMS = 39
 #: The drift tracking's band is at least this many times the gate's noise.
 GATE_K_SIGMA = 4.0
 #: How long a zero must last without drift tracking, for the detectors' levels: a push, s.
@@ -121,6 +121,12 @@ def _detect_one(code, xs, ts, st, p):
             p[30],
             p[31],
             p[32],
+            p[33],
+            p[34],
+            p[35],
+            p[36],
+            p[37],
+            p[38],
         )
     elif code == CUSUM:
         k, v = _cusum_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])

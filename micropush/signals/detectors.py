@@ -192,6 +192,12 @@ def _envelope_run(
     stop_drop,
     stick_n,
     peak_noise,
+    plateau_intervals,
+    plateau_margin,
+    plateau_k,
+    plateau_slips,
+    noise_var,
+    plateau_min_n,
 ):
     # st: fast, in contact, release count, started, peak, envelope, armed, samples above
     #     the reference, samples since the last slip, mean interval between slips, slips
@@ -200,7 +206,8 @@ def _envelope_run(
     #     calm plateau, last fast force, short and long mean change per sample, falling
     #     from a confirmed slip (st[4] then follows the trough), mean squared deviation
     #     of the slip intervals, samples above the stop level since the last slip, mean
-    #     slip drop, last slip peak
+    #     slip drop, last slip peak, the force averaged over a few slip intervals, the
+    #     plateau's bar
     for i in range(x.shape[0]):
         f = _filter(st, x[i], a)
         change = _touch(st, f, on, off, hold_n, zk, 14)
@@ -211,6 +218,8 @@ def _envelope_run(
             for j in (5, 6, 7, 8, 9, 10, 12, 15, 16, 17, 19, 20, 21, 22, 23, 24, 25):
                 st[j] = 0.0
             st[18] = f
+            st[26] = f
+            st[27] = math.inf
         if st[1] == 0.0:
             continue
         st[5] *= decay
@@ -254,6 +263,19 @@ def _envelope_run(
             st[8] = 0.0
             st[23] = 0.0
             st[4] = f
+        a_slow = 0.0
+        if plateau_intervals > 0.0 and st[9] > 0.0:
+            a_slow = 1.0 / (1.0 + plateau_intervals * st[9])
+            st[26] += a_slow * (f - st[26])
+        else:
+            st[26] = f
+        plateau = (
+            a_slow > 0.0
+            and st[10] >= plateau_slips
+            and st[9] >= max(plateau_min_n, 1.0)
+            and st[24] >= stop_drop * st[15]
+            and st[15] - st[11] >= 0.25 * st[24]
+        )
         # st[12] counts the touch sample itself: st[12] - 1 samples of travel since
         if st[6] == 0.0 and st[12] - 1.0 >= arm_n:
             st[6] = 1.0
@@ -299,6 +321,22 @@ def _envelope_run(
                     return i, f / max(st[15], 1e-300)
             else:
                 st[23] = 0.0
+        # a plateau: averaged over a few slip intervals, the force stands above every
+        # confirmed slip peak by more than that average's noise (the pair of parts slides
+        # on at the sum of their friction; no margin over the fast force sees it in
+        # noise)
+        if plateau:
+            # the bar is the slip peaks' as the stick-slip left them: slips the noise
+            # confirms on a plateau do not raise it
+            if st[26] <= st[15]:
+                st[27] = st[15] + 2.0 * math.sqrt(st[16])
+            top = st[27]
+            slow_noise = math.sqrt(noise_var * a_slow / (2.0 - a_slow))
+            if st[26] > plateau_margin * top + plateau_k * slow_noise:
+                st[6] = 0.0
+                st[7] = 0.0
+                st[12] = -1e300
+                return i, st[26] / max(top, 1e-300)
         # the peaks' own spread: the noise's share of it is in the offset already
         spread = math.sqrt(max(0.0, st[16] - peak_noise))
         above = max((margin - 1.0) * st[5], k_spread * spread)
@@ -648,12 +686,15 @@ class EnvelopeDetector(_Adaptive):
     friction), and a force that passes the envelope within a stick of the last slip
     must clear a higher bar, since it may still slip (a patch of higher friction).
     Where the stick-slip is faster than the sensor, irregular or lost in the noise,
-    neither rule has an opinion.
+    neither rule has an opinion. A third, the plateau, needs no regular rhythm: the
+    force averaged over a slip interval or so standing above the slip peaks (as the
+    stick-slip left them) by more than that average's noise is the pair sliding on,
+    which a margin over the fast force would see only once the noise allows.
     """
 
     code = ENVELOPE
     kind = "envelope"
-    _state_size = 26
+    _state_size = 28
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
@@ -681,6 +722,11 @@ class EnvelopeDetector(_Adaptive):
         _check(name, "stop_drop", 0 <= p["stop_drop"] < 1, "must be >= 0 and < 1")
         _check(name, "stick_travel", p["stick_travel"] >= 0, "must be >= 0 m")
         _check(name, "stick_margin", p["stick_margin"] >= 1, "must be >= 1")
+        _check(name, "plateau_intervals", p["plateau_intervals"] >= 0, "must be >= 0")
+        _check(name, "plateau_margin", p["plateau_margin"] >= 1, "must be >= 1")
+        _check(name, "plateau_k_sigma", p["plateau_k_sigma"] >= 0, "must be >= 0")
+        _check(name, "plateau_slips", p["plateau_slips"] >= 2, "must be >= 2")
+        _check(name, "plateau_periods", p["plateau_periods"] >= 0, "must be >= 0")
 
     def _params(self, ctx: Context) -> tuple[float, ...]:
         p = self.settings
@@ -734,6 +780,12 @@ class EnvelopeDetector(_Adaptive):
             p["stop_drop"],
             ctx.samples(ctx.travel_time(p["stick_travel"])) if v > 0 else 0.0,
             noise * noise,
+            p["plateau_intervals"],
+            p["plateau_margin"],
+            p["plateau_k_sigma"],
+            float(p["plateau_slips"]),
+            ctx.noise_N * ctx.noise_N,
+            ctx.samples(p["plateau_periods"] / bw) if bw > 0 else 0.0,
         )
 
     def new_move(self) -> None:
@@ -745,6 +797,8 @@ class EnvelopeDetector(_Adaptive):
         self._st[21] = 0.0
         self._st[23] = 0.0
         self._st[4] = self._st[0]
+        self._st[26] = self._st[0]
+        self._st[27] = math.inf
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
         return _envelope_run(x, self._st, *self.params)

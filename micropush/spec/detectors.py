@@ -136,6 +136,16 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     intervals of the last slip (at most ``stick_travel`` of travel) the force may still
     slip, so it must pass ``stick_margin`` x the reference to fire.
 
+    *A plateau*, where the sensor shows stick-slip (at least ``plateau_slips`` slips,
+    a mean interval of at least ``plateau_periods`` periods of its bandwidth, mean drops
+    of at least ``stop_drop`` of the mean slip peak, and that peak above the mean force
+    by a quarter of the mean drop), need not be regular: the force averaged over
+    ``plateau_intervals`` mean slip intervals stands above the mean slip peak plus twice
+    the peaks' spread (as the stick-slip left them, before the plateau) times
+    ``plateau_margin``, by ``plateau_k_sigma`` times that average's noise. This is a
+    pushed part that met a movable one in noise that hides the margin: both slide on at
+    the sum of their friction, above the old peaks, with no slip. 0 turns it off.
+
     The calm rule is a second opinion, off by default: with ``calm`` > 0 a force above
     every recent slip peak whose sample-to-sample change has fallen below ``calm`` of its
     usual (over ``calm_travel``, against ten times that), where the usual was ``visible``
@@ -174,6 +184,11 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     stick_margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.3
     rate_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
     tau_rate_max: PositiveTime = "50 ms"
+    plateau_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.0
+    plateau_margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
+    plateau_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
+    plateau_slips: Annotated[int, Field(ge=2)] = 3
+    plateau_periods: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.25
 
 
 class CusumDetectorSpec(SpecModel):

@@ -971,8 +971,12 @@ def calm_slide(plateau: float) -> tuple[np.ndarray, int]:
     return np.concatenate([x, np.full(500, plateau)]), len(x)
 
 
+#: The rhythm rules off: only the margin and the calm rule are left.
+NO_RHYTHM = {"stop_intervals": 0.0, "plateau_intervals": 0.0}
+
+
 def test_envelope_calm_zero_never_fires_on_a_stop_below_the_margin() -> None:
-    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_intervals=0.0))
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, **NO_RHYTHM))
     assert ENVELOPE.calm == 0.0  # the default: the calm rule is off
     noise = MOVING.filtered_noise(det.touch(MOVING)[1])
     offset = max(ENVELOPE.offset, ENVELOPE.offset_k_sigma * noise)
@@ -985,7 +989,7 @@ def test_envelope_calm_zero_never_fires_on_a_stop_below_the_margin() -> None:
     change = np.abs(np.diff(lowpass(x, a)[1000:k_stop])).mean()
     usual = math.sqrt(2 / math.pi) * a * MOVING.noise_N * math.sqrt(2 / (2 - a))
     assert change > 1.2 * ENVELOPE.visible * usual  # the sensor shows the stick-slip
-    calm = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, calm=0.5, stop_intervals=0.0))
+    calm = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, calm=0.5, **NO_RHYTHM))
     events = calm.detect(times(len(x)), x)
     assert len(events) == 1 and k_stop < events[0].sample < k_stop + 100
 
@@ -1694,3 +1698,66 @@ def test_envelope_counts_one_slip_per_drop_however_deep() -> None:
     expected = envelope_expected(y, det, MOVING)
     assert [e.sample for e in det.detect(times(len(y)), y)] == [k for k, _ in expected]
     assert len(expected) == 1
+
+
+NOISY_FACTS = replace(FACTS, noise_rms_N=0.5 * UN)
+NOISY = Context(NOISY_FACTS, 0.5 * UN, rate_N_per_s=8.0 * SPEED, speed_m_per_s=SPEED)
+
+
+def ten_times_the_noise(x: np.ndarray, seed: int) -> np.ndarray:
+    """``x`` with the 0.5 uN RMS white noise of :data:`NOISY`."""
+    return x + np.random.default_rng(seed).normal(0.0, 0.5 * UN, len(x))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_plateau_above_every_slip_peak_is_an_obstacle_in_noise(seed: int) -> None:
+    # stick-slip from 1 to 3 uN every 2 ms in ten times the noise, then the pair slides
+    # on at 3.4 uN: within four noise sigma of the fast force over the peaks, so the
+    # margin alone does not see it (the rhythm's stop rule is off: the plateau rule is
+    # what this row's irregular stick-slip leaves)
+    clean, k_stop = calm_slide(3.4 * UN)
+    x = ten_times_the_noise(clean, seed)
+    margin_only = adapted(
+        EnvelopeDetector(
+            "envelope", "obstacle", RATE_HZ, stop_intervals=0.0, plateau_intervals=0.0
+        ),
+        NOISY,
+    )
+    noise = NOISY.filtered_noise(margin_only.touch(NOISY)[1])
+    assert ENVELOPE.margin * 3 * UN + ENVELOPE.offset_k_sigma * noise > 3.4 * UN
+    assert margin_only.detect(times(len(x)), x) == []
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_intervals=0.0), NOISY)
+    events = det.detect(times(len(x)), x)
+    assert len(events) == 1
+    # within a few averaging times (plateau_intervals x the 20-sample slip interval)
+    assert k_stop < events[0].sample < k_stop + 12 * ENVELOPE.plateau_intervals * 20
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_noisy_stick_slip_that_goes_on_is_no_plateau(seed: int) -> None:
+    clean = slide(n_saw=6000, low=1 * UN, high=3 * UN, period=20, peak=3 * UN)
+    x = ten_times_the_noise(clean, seed)
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ), NOISY)
+    assert det.detect(times(len(x)), x) == []
+
+
+def test_a_plateau_needs_stick_slip_that_peaks_above_its_mean() -> None:
+    # smooth sliding at 2 uN with a one-sample dip to 1 uN every 10 ms: the "peaks" the
+    # dips confirm are the sliding level itself, so a rise of the level to 2.15 uN
+    # (above them, below the margin) is no stopped stick-slip (the stop rule, which
+    # reads the dips' rhythm, is off)
+    n, period = 6000, 100
+    k = np.arange(n)
+    sliding = np.where(k % period == period - 1, 1 * UN, 2 * UN)
+    lead = np.concatenate([np.zeros(200), np.linspace(0.0, 2 * UN, 31)[1:]])
+    x = np.concatenate([lead, sliding, np.full(1000, 2.15 * UN)])
+    det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, stop_intervals=0.0))
+    noise = MOVING.filtered_noise(det.touch(MOVING)[1])
+    margin_level = ENVELOPE.margin * 2 * UN + max(ENVELOPE.offset, ENVELOPE.offset_k_sigma * noise)
+    assert margin_level > 2.15 * UN
+    assert det.detect(times(len(x)), x) == []
+    # the same rise after stick-slip that peaks at 2 uN above a lower mean is one
+    saw = slide(n_saw=6000, low=1 * UN, high=2 * UN, period=20, peak=2 * UN)
+    y = np.concatenate([saw, np.full(1000, 2.15 * UN)])
+    events = det.detect(times(len(y)), y)
+    assert len(events) == 1 and len(saw) < events[0].sample < len(saw) + 200
