@@ -326,10 +326,10 @@ def _envelope_run(
         # on at the sum of their friction; no margin over the fast force sees it in
         # noise)
         if plateau:
-            # the bar is the slip peaks' as the stick-slip left them: slips the noise
-            # confirms on a plateau do not raise it
+            # the bar is every confirmed peak and the usual peak's spread, as the
+            # stick-slip left them: slips the noise confirms on a plateau do not raise it
             if st[26] <= st[15]:
-                st[27] = st[15] + 2.0 * math.sqrt(st[16])
+                st[27] = max(st[5], st[15] + 2.0 * math.sqrt(st[16]))
             top = st[27]
             slow_noise = math.sqrt(noise_var * a_slow / (2.0 - a_slow))
             if st[26] > plateau_margin * top + plateau_k * slow_noise:

@@ -140,8 +140,9 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     a mean interval of at least ``plateau_periods`` periods of its bandwidth, mean drops
     of at least ``stop_drop`` of the mean slip peak, and that peak above the mean force
     by a quarter of the mean drop), need not be regular: the force averaged over
-    ``plateau_intervals`` mean slip intervals stands above the mean slip peak plus twice
-    the peaks' spread (as the stick-slip left them, before the plateau) times
+    ``plateau_intervals`` mean slip intervals stands above the envelope and the mean slip
+    peak plus twice the peaks' spread (as the stick-slip left them, before the plateau)
+    times
     ``plateau_margin``, by ``plateau_k_sigma`` times that average's noise. This is a
     pushed part that met a movable one in noise that hides the margin: both slide on at
     the sum of their friction, above the old peaks, with no slip. 0 turns it off.
