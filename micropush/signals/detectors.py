@@ -267,15 +267,20 @@ def _envelope_run(
         if plateau_intervals > 0.0 and st[9] > 0.0:
             a_slow = 1.0 / (1.0 + plateau_intervals * st[9])
             st[26] += a_slow * (f - st[26])
+            # the bar (and whether the sensor shows stick-slip at all) as the stick-slip
+            # left them, while the average is at or below the usual peak: a plateau's
+            # own slips (the noise confirms some) and mean do not move it
+            if st[26] <= st[15]:
+                shows = (
+                    st[10] >= plateau_slips
+                    and st[9] >= max(plateau_min_n, 1.0)
+                    and st[24] >= stop_drop * st[15]
+                    and st[15] - st[11] >= 0.25 * st[24]
+                )
+                st[27] = max(st[5], st[15] + 2.0 * math.sqrt(st[16])) if shows else math.inf
         else:
             st[26] = f
-        plateau = (
-            a_slow > 0.0
-            and st[10] >= plateau_slips
-            and st[9] >= max(plateau_min_n, 1.0)
-            and st[24] >= stop_drop * st[15]
-            and st[15] - st[11] >= 0.25 * st[24]
-        )
+            st[27] = math.inf
         # st[12] counts the touch sample itself: st[12] - 1 samples of travel since
         if st[6] == 0.0 and st[12] - 1.0 >= arm_n:
             st[6] = 1.0
@@ -325,11 +330,7 @@ def _envelope_run(
         # confirmed slip peak by more than that average's noise (the pair of parts slides
         # on at the sum of their friction; no margin over the fast force sees it in
         # noise)
-        if plateau:
-            # the bar is every confirmed peak and the usual peak's spread, as the
-            # stick-slip left them: slips the noise confirms on a plateau do not raise it
-            if st[26] <= st[15]:
-                st[27] = max(st[5], st[15] + 2.0 * math.sqrt(st[16]))
+        if st[27] < math.inf:
             top = st[27]
             slow_noise = math.sqrt(noise_var * a_slow / (2.0 - a_slow))
             if st[26] > plateau_margin * top + plateau_k * slow_noise:
