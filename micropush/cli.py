@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from micropush import __version__
 from micropush.errors import ConfigError, Issue, MicropushError
 from micropush.loader import load_any
-from micropush.spec import ExperimentSpec, MacroSpec, ProfileSpec
+from micropush.spec import ExperimentSpec, MachineSpec, MacroSpec, ProfileSpec, RunUseSpec
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -398,6 +398,48 @@ def _print_figures(figures: dict[str, object], as_json: bool) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- graph
+
+
+def _graph_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="an experiment or a macro")
+
+
+def _graph(args: argparse.Namespace) -> int:
+    """Print an experiment's or macro's composed state machine as a Mermaid diagram."""
+    from functools import cache
+    from pathlib import Path
+
+    from micropush.loader import detect_kind, read_document, resolve_macro
+    from micropush.report.graph import mermaid
+
+    doc = read_document(args.file)
+    if detect_kind(doc) == "profile":
+        raise ConfigError(
+            doc.issue(("kind",), "this is a hardware profile; expected an experiment or a macro")
+        )
+    _, spec = load_any(args.file)
+    base = Path(args.file).resolve().parent
+    find = cache(lambda name: resolve_macro(name, base_dir=base))
+
+    def bind(name: str, values: dict[str, object]) -> MachineSpec:
+        return find(name).bind(values)
+
+    if isinstance(spec, MacroSpec):
+        machine, title = spec.machine(), f"macro {spec.name}"
+    else:
+        assert isinstance(spec, ExperimentSpec)
+        top = spec.machine()
+        if top is None:
+            use = spec.run
+            assert isinstance(use, RunUseSpec)
+            machine, title = bind(use.use, dict(use.with_)), f"{spec.name} (macro {use.use})"
+        else:
+            machine, title = top, spec.name
+    print(mermaid(machine, bind, title), end="")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- detect
 
 
@@ -557,6 +599,7 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "run": (_run_arguments, _run),
     "bench": (_bench_arguments, _bench),
     "detect": (_detect_arguments, _detect),
+    "graph": (_graph_arguments, _graph),
     "reproduce": (_reproduce_arguments, _reproduce),
     "plot": (_plot_arguments, _plot),
 }
