@@ -43,14 +43,16 @@ runtime:
 # stiffer sideways; torsion of the beam makes the tip softer). Tip friction mu_c 0.25 is
 # the silicon tip on a silicon part of the COF-estimation paper (sec. II); the pushing
 # paper bounds mu_c by 0.5-2.5 from its orienting pushes, and an experiment may set it
-# there. With 0.25 the default part needs 0.57 of the central force 0.2 mm off centre
-# (paper: about half). The slip damping is a modelling choice for the part's release: a
-# damper along the contact normal on the part's motion relative to the pusher, acting only
-# while the part slips, so a steady push is not slowed by it at any speed.
+# there (`settings: tip_friction` in an experiment, within tip_friction_range). With 0.25
+# the default part needs 0.57 of the central force 0.2 mm off centre (paper: about half).
+# The slip damping is a modelling choice for the part's release: a damper along the
+# contact normal on the part's motion relative to the pusher, acting only while the part
+# slips, so a steady push is not slowed by it at any speed.
 pusher:
   stiffness: "8 N/m"
   lateral_stiffness: "80 N/m"
   tip_friction: 0.25
+  tip_friction_range: [0.1, 2.5]
   slip_damping: 0.15
 
 # Strain-gauge amplifier chain: 0.27 V/uN, RMS noise below 0.1 uN, 2 kHz bandwidth

@@ -29,7 +29,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from micropush.errors import ConfigError, Issue, ResolutionError
 from micropush.hardware.registry import backend, backends, kinds
 from micropush.resources import BuiltinKind, builtin_file, builtin_names
-from micropush.spec.capabilities import required_capabilities
+from micropush.spec.capabilities import required_capabilities, settings_problems
 from micropush.spec.experiment import ExperimentSpec, RunUseSpec
 from micropush.spec.machine import MachineSpec
 from micropush.spec.macro import MacroSpec, parameter_refs
@@ -578,6 +578,7 @@ def _check_capabilities(
         for cap, (path, what) in needs.items()
         if cap not in has
     ]
+    issues += [doc.issue(path, text) for path, text in settings_problems(spec, profile)]
     if issues:
         raise ConfigError(_sorted(issues))
 

@@ -28,7 +28,7 @@ from micropush.runtime.executor import Abort, Executor
 from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits
-from micropush.spec.capabilities import required_capabilities
+from micropush.spec.capabilities import required_capabilities, settings_problems
 from micropush.spec.messages import dotted
 
 __all__ = [
@@ -110,7 +110,8 @@ def check_capabilities(
     experiment: Any, profile: Any, resolve_macro: Callable[[str], Any], file: str = ""
 ) -> None:
     """Raise ConfigError, naming the experiment and the profile, for each capability the
-    experiment needs that the profile's rig lacks."""
+    experiment needs that the profile's rig lacks, and each of its settings the profile
+    does not allow."""
     has = profile.capabilities()
     issues = [
         Issue(
@@ -123,6 +124,10 @@ def check_capabilities(
         )
         for cap, (path, what) in required_capabilities(experiment, resolve_macro).items()
         if cap not in has
+    ]
+    issues += [
+        Issue(file or f"<experiment {experiment.name}>", 1, 1, dotted(path), text)
+        for path, text in settings_problems(experiment, profile)
     ]
     if issues:
         raise ConfigError(issues)
@@ -154,6 +159,7 @@ def run_experiment(
     ends the run ``aborted``."""
     seed = experiment.seed if seed is None else seed
     check_capabilities(experiment, profile, resolve_macro)
+    profile = profile.with_settings(experiment.settings.given())
     run_dir = out_dir or default_run_dir(experiment.name, seed)
     truth = TruthRelay()
     try:

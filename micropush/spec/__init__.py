@@ -15,7 +15,7 @@ from micropush.spec.actions import (
     WaitAction,
 )
 from micropush.spec.base import SpecModel
-from micropush.spec.capabilities import required_capabilities
+from micropush.spec.capabilities import required_capabilities, settings_problems
 from micropush.spec.detectors import (
     DETECTOR_SPECS,
     BreakAwayDetectorSpec,
@@ -27,7 +27,14 @@ from micropush.spec.detectors import (
     ThresholdDetectorSpec,
     default_detectors,
 )
-from micropush.spec.experiment import ExperimentSpec, GoalSpec, RunSpec, RunUseSpec, WorkpieceSpec
+from micropush.spec.experiment import (
+    ExperimentSpec,
+    GoalSpec,
+    RunSpec,
+    RunUseSpec,
+    SettingsSpec,
+    WorkpieceSpec,
+)
 from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
 from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.machine import MachineSpec, StateSpec
@@ -104,6 +111,7 @@ __all__ = [
     "RunUseSpec",
     "SceneSpec",
     "SensorSpec",
+    "SettingsSpec",
     "ShapeSpec",
     "SimulatedProfileSpec",
     "SpecModel",
@@ -120,4 +128,5 @@ __all__ = [
     "WorkpieceSpec",
     "default_detectors",
     "required_capabilities",
+    "settings_problems",
 ]

@@ -1,9 +1,10 @@
-"""What an experiment needs of a rig, found from its machine and its goal.
+"""What an experiment needs of a rig, found from its machine, its goal and its settings.
 
 Every action needs the capabilities it uses (a tare the force sensor; approaches and
 moves the stage, and the force sensor for their guards), nested macros what their
 actions need, and a goal a camera (success is decided on the rig's pose estimate). The
-runtime and the loader compare this with a profile's capabilities before anything moves.
+runtime and the loader compare this with a profile's capabilities before anything moves,
+and an experiment's ``settings:`` with the ranges the profile allows.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any
 
 from micropush.spec.messages import Path
 
-__all__ = ["ACTION_NEEDS", "required_capabilities"]
+__all__ = ["ACTION_NEEDS", "required_capabilities", "settings_problems"]
 
 #: The capabilities each action kind uses.
 ACTION_NEEDS: dict[str, tuple[str, ...]] = {
@@ -75,3 +76,31 @@ def _machine(
         what = f"{via}: state {name!r} ({kind})" if via else f"state {name!r} ({kind})"
         for cap in ACTION_NEEDS.get(kind, ()):
             found.setdefault(cap, (where, what))
+
+
+def settings_problems(experiment: Any, profile: Any) -> list[tuple[Path, str]]:
+    """Each of the experiment's ``settings`` that the profile does not allow, as (data
+    path, what is wrong): one it takes none of, or a value outside its range."""
+    allowed = profile.settable()
+    out: list[tuple[Path, str]] = []
+    for name, value in experiment.settings.given().items():
+        if name not in allowed:
+            takes = ", ".join(sorted(allowed)) or "none"
+            out.append(
+                (
+                    ("settings", name),
+                    f"profile {profile.name!r} ({profile.kind}) does not let an experiment "
+                    f"set {name}; it allows: {takes}",
+                )
+            )
+            continue
+        lo, hi = allowed[name]
+        if not lo <= value <= hi:
+            out.append(
+                (
+                    ("settings", name),
+                    f"expected {lo:g} to {hi:g} (profile {profile.name!r} allows that "
+                    f"range), got {value:g}",
+                )
+            )
+    return out

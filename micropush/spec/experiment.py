@@ -21,7 +21,14 @@ from micropush.spec.quantities import PositiveLength, Scalar
 from micropush.spec.scene import SceneSpec
 from micropush.units import Angle, Force, Length
 
-__all__ = ["ExperimentSpec", "GoalSpec", "RunSpec", "RunUseSpec", "WorkpieceSpec"]
+__all__ = [
+    "ExperimentSpec",
+    "GoalSpec",
+    "RunSpec",
+    "RunUseSpec",
+    "SettingsSpec",
+    "WorkpieceSpec",
+]
 
 
 class WorkpieceSpec(SpecModel):
@@ -41,6 +48,18 @@ class GoalSpec(SpecModel):
     theta: Angle = "0 deg"
     tolerance_position: Annotated[Length, Field(ge=0)] = "10 um"
     tolerance_angle: Annotated[Angle, Field(ge=0)] = "2 deg"
+
+
+class SettingsSpec(SpecModel):
+    """Physical settings a lab chooses per experiment, within what the profile allows
+    (its ``settable()`` ranges): ``tip_friction`` is the tip/part friction
+    coefficient µ_c of this experiment's tip and part."""
+
+    tip_friction: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+
+    def given(self) -> dict[str, float]:
+        """The settings this experiment gives, by name."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
 
 
 class RunUseSpec(SpecModel):
@@ -74,6 +93,7 @@ class ExperimentSpec(SpecModel):
     scene: SceneSpec = Field(default_factory=SceneSpec)
     limits: LimitsSpec | None = None
     detectors: dict[str, DetectorSpec] = Field(default_factory=dict)
+    settings: SettingsSpec = Field(default_factory=SettingsSpec)
     goal: GoalSpec | None = None
     run: RunSpec
 

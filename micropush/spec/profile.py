@@ -175,6 +175,18 @@ class ProfileSpec(SpecModel):
             raise ValidationError.from_exception_data(type(self).__name__, errors)
         return self
 
+    def settable(self) -> dict[str, tuple[float, float]]:
+        """The settings an experiment may give (``settings:``), each with its allowed
+        range: none on a rig whose profile states no such physics."""
+        return {}
+
+    def with_settings(self, settings: dict[str, float]) -> Self:
+        """This profile with an experiment's ``settings`` (checked by the caller
+        against :meth:`settable`) in place."""
+        if settings:
+            raise ValueError(f"profile {self.name!r} takes no settings: {sorted(settings)}")
+        return self
+
     def capabilities(self) -> frozenset[str]:
         """The capabilities a rig of this profile has (names of
         :data:`micropush.hardware.protocols.CAPABILITIES`)."""
@@ -193,15 +205,32 @@ class PusherSpec(SpecModel):
     """The force-sensing cantilever and its point contact with the part.
 
     ``stiffness`` (N/m) is along the sensitive direction; ``tip_friction`` is the
-    tip/part friction coefficient µ_c; ``slip_damping`` the damping ratio of the
-    tip's release after a slip (a damper along the contact normal on the part's motion
-    relative to the pusher, acting only while the part slips).
+    tip/part friction coefficient µ_c, and ``tip_friction_range`` the µ_c an experiment
+    may set for itself (``settings: tip_friction``: a lab changes tip and part between
+    experiments); ``slip_damping`` the damping ratio of the tip's release after a slip
+    (a damper along the contact normal on the part's motion relative to the pusher,
+    acting only while the part slips).
     """
 
     stiffness: PositiveStiffness = "8 N/m"
     lateral_stiffness: PositiveStiffness = "80 N/m"
     tip_friction: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.25
+    tip_friction_range: tuple[
+        Annotated[float, Field(ge=0, allow_inf_nan=False)],
+        Annotated[float, Field(ge=0, allow_inf_nan=False)],
+    ] = (0.1, 2.5)
     slip_damping: Annotated[float, Field(ge=0, le=1)] = 0.15
+
+    @model_validator(mode="after")
+    def _range_holds_the_default(self) -> Self:
+        lo, hi = self.tip_friction_range
+        if not lo <= self.tip_friction <= hi:
+            raise PydanticCustomError(
+                "tip_friction",
+                "tip_friction {mu} is outside tip_friction_range [{lo}, {hi}]",
+                {"mu": self.tip_friction, "lo": lo, "hi": hi},
+            )
+        return self
 
 
 class SensorSpec(SpecModel):
@@ -337,6 +366,15 @@ class SimulatedProfileSpec(ProfileSpec):
 
     def capabilities(self) -> frozenset[str]:
         return self.KIND_CAPABILITIES | ({"camera"} if self.camera is not None else set())
+
+    def settable(self) -> dict[str, tuple[float, float]]:
+        return {"tip_friction": self.pusher.tip_friction_range}
+
+    def with_settings(self, settings: dict[str, float]) -> Self:
+        if not settings:
+            return self
+        pusher = self.pusher.model_copy(update=settings)
+        return self.model_copy(update={"pusher": pusher})
 
 
 # ------------------------------------------------------------------------ PI controller
