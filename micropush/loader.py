@@ -29,7 +29,11 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from micropush.errors import ConfigError, Issue, ResolutionError
 from micropush.hardware.registry import backend, backends, kinds
 from micropush.resources import BuiltinKind, builtin_file, builtin_names
-from micropush.spec.capabilities import required_capabilities, settings_problems
+from micropush.spec.capabilities import (
+    cone_problems,
+    required_capabilities,
+    settings_problems,
+)
 from micropush.spec.experiment import ExperimentSpec, RunUseSpec
 from micropush.spec.machine import MachineSpec
 from micropush.spec.macro import MacroSpec, parameter_refs
@@ -579,6 +583,8 @@ def _check_capabilities(
         if cap not in has
     ]
     issues += [doc.issue(path, text) for path, text in settings_problems(spec, profile)]
+    cone = cone_problems(spec, profile, lambda name: macros[name])
+    issues += [doc.issue(path, text) for path, text in cone]
     if issues:
         raise ConfigError(_sorted(issues))
 

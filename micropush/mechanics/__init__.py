@@ -8,14 +8,17 @@ angle of the part's first edge). Twists ``(vx, vy, omega)`` and wrenches
 """
 
 from micropush.mechanics.geometry import (
+    EDGE_DIRECTIONS,
     as_ccw_about_centroid,
     edge_facing,
     edge_point,
+    inside_friction_cone,
     is_convex,
     outward_normals,
     point_in_convex,
     polygon_area,
     polygon_centroid,
+    push_angle,
     rotation,
     to_body,
     to_world,
@@ -48,6 +51,7 @@ from micropush.mechanics.quasistatic import (
 from micropush.mechanics.supports import Supports, make_supports
 
 __all__ = [
+    "EDGE_DIRECTIONS",
     "BodyParams",
     "FieldParams",
     "FrictionParams",
@@ -67,6 +71,7 @@ __all__ = [
     "edge_facing",
     "edge_point",
     "friction_wrench",
+    "inside_friction_cone",
     "is_convex",
     "make_supports",
     "motion_by_force_balance",
@@ -76,6 +81,7 @@ __all__ = [
     "point_in_convex",
     "polygon_area",
     "polygon_centroid",
+    "push_angle",
     "push_motion",
     "push_path",
     "rotation",

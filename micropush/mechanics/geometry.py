@@ -8,6 +8,8 @@ world x axis). Polygon vertices are stored counter-clockwise in the object frame
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -90,6 +92,31 @@ def edge_facing(vertices: ArrayLike, pose: ArrayLike, direction: ArrayLike) -> i
     """
     n_world = outward_normals(vertices) @ rotation(float(np.asarray(pose)[2])).T
     return int(np.argmax(n_world @ np.asarray(direction, dtype=float)))
+
+
+#: The world direction each named edge's outward normal points most along, as seen by a
+#: pusher looking along +y: the ``near`` edge faces it.
+EDGE_DIRECTIONS: dict[str, tuple[float, float]] = {
+    "near": (0.0, -1.0),
+    "far": (0.0, 1.0),
+    "left": (-1.0, 0.0),
+    "right": (1.0, 0.0),
+}
+
+
+def push_angle(vertices: ArrayLike, pose: ArrayLike, edge: int) -> float:
+    """The direction that pushes straight into ``edge`` (its inward normal in the world),
+    as an angle from +y towards +x (rad): the ``alpha`` of a head-on push."""
+    n = -(outward_normals(vertices)[edge] @ rotation(float(np.asarray(pose)[2])).T)
+    return float(np.arctan2(n[0], n[1]))
+
+
+def inside_friction_cone(alpha: float, normal_angle: float, mu: float) -> bool:
+    """Whether a push along ``alpha`` (rad from +y towards +x) into an edge whose head-on
+    push is ``normal_angle`` stays inside the contact's friction cone, so the tip sticks
+    to the edge: -mu <= tan(alpha - normal_angle) <= mu, pushing into the edge."""
+    d = alpha - normal_angle
+    return math.cos(d) > 0.0 and abs(math.tan(d)) <= mu * (1.0 + 1e-12)
 
 
 def edge_point(vertices: ArrayLike, pose: ArrayLike, edge: int, offset: float) -> FloatArray:

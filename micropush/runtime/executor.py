@@ -34,7 +34,13 @@ from micropush.fsm import CompiledMachine
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.protocols import Rig
 from micropush.hardware.status import MoveStatus
-from micropush.mechanics.geometry import edge_facing, edge_point, outward_normals, rotation
+from micropush.mechanics.geometry import (
+    EDGE_DIRECTIONS,
+    edge_facing,
+    edge_point,
+    outward_normals,
+    rotation,
+)
 from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.signals.bank import DetectorBank, force_rate
@@ -44,7 +50,6 @@ from micropush.signals.events import SAFETY_EVENTS, Event
 
 __all__ = ["Abort", "Executor", "Outcome", "Recording", "StopRecord", "robust_rms"]
 
-EDGE_DIRECTIONS = {"near": (0.0, -1.0), "far": (0.0, 1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 
 #: Camera frames the final pose estimate averages over.
 ESTIMATE_FRAMES = 5
@@ -187,6 +192,7 @@ class Executor:
             "move_to": self._move_to,
             "approach": self._approach,
             "move": self._move,
+            "push": self._push,
         }
 
     # ------------------------------------------------------------------ machine
@@ -294,6 +300,20 @@ class Executor:
     def _approach(self, action: Any) -> Outcome:
         """Go to ``standoff`` in front of the nominal edge point, tare, and advance along
         the edge's inward normal by at most ``max_distance`` until an ``until`` event."""
+        return self._approach_edge(action, set(action.until))
+
+    def _push(self, action: Any) -> Outcome:
+        """Touch the edge as an approach does, then push along ``alpha`` by the action's
+        travel until an ``until`` event."""
+        touch = self._approach_edge(action, {"contact"})
+        if touch.event != "contact":
+            return touch
+        x, y = self.rig.stage.position()
+        d = action.distance()
+        target = (x + d * math.sin(action.alpha), y + d * math.cos(action.alpha))
+        return self.guarded_move(target, action.speed, set(action.until))
+
+    def _approach_edge(self, action: Any, until: set[str]) -> Outcome:
         wp = self.workpiece
         v = wp.shape.vertices()
         pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
@@ -310,7 +330,7 @@ class Executor:
             )
         self._tare_for(self.policy.approach_tare)
         target = start - action.max_distance * normal
-        travel = self.guarded_move(tuple(target), action.speed, set(action.until))
+        travel = self.guarded_move(tuple(target), action.speed, until)
         if travel.event == "done":
             return Outcome("distance", "no contact within max_distance")
         return travel

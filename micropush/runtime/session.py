@@ -28,7 +28,11 @@ from micropush.runtime.executor import Abort, Executor
 from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits
-from micropush.spec.capabilities import required_capabilities, settings_problems
+from micropush.spec.capabilities import (
+    cone_problems,
+    required_capabilities,
+    settings_problems,
+)
 from micropush.spec.messages import dotted
 
 __all__ = [
@@ -110,8 +114,8 @@ def check_capabilities(
     experiment: Any, profile: Any, resolve_macro: Callable[[str], Any], file: str = ""
 ) -> None:
     """Raise ConfigError, naming the experiment and the profile, for each capability the
-    experiment needs that the profile's rig lacks, and each of its settings the profile
-    does not allow."""
+    experiment needs that the profile's rig lacks, each of its settings the profile does
+    not allow and each push outside its friction cone."""
     has = profile.capabilities()
     issues = [
         Issue(
@@ -125,9 +129,11 @@ def check_capabilities(
         for cap, (path, what) in required_capabilities(experiment, resolve_macro).items()
         if cap not in has
     ]
+    problems = settings_problems(experiment, profile)
+    problems += cone_problems(experiment, profile, resolve_macro)
     issues += [
         Issue(file or f"<experiment {experiment.name}>", 1, 1, dotted(path), text)
-        for path, text in settings_problems(experiment, profile)
+        for path, text in problems
     ]
     if issues:
         raise ConfigError(issues)

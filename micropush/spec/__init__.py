@@ -11,6 +11,7 @@ from micropush.spec.actions import (
     ApproachAction,
     MoveAction,
     MoveToAction,
+    PushAction,
     TareAction,
     WaitAction,
 )
@@ -101,6 +102,7 @@ __all__ = [
     "PiProfileSpec",
     "Pose",
     "ProfileSpec",
+    "PushAction",
     "PusherSpec",
     "RatioDetectorSpec",
     "RectangleSpec",

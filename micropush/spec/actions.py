@@ -8,9 +8,10 @@ from +y towards +x, so a move goes along ``(sin alpha, cos alpha)``.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+import math
+from typing import Annotated, Literal, Self
 
-from pydantic import Field, PlainValidator, WithJsonSchema
+from pydantic import Field, PlainValidator, WithJsonSchema, model_validator
 from pydantic_core import PydanticCustomError
 
 from micropush.signals.events import EVENT_TYPES
@@ -25,6 +26,7 @@ __all__ = [
     "EventName",
     "MoveAction",
     "MoveToAction",
+    "PushAction",
     "TareAction",
     "WaitAction",
 ]
@@ -106,8 +108,53 @@ class MoveAction(SpecModel):
     until: list[EventName] = Field(default_factory=list)
 
 
+class PushAction(SpecModel):
+    """Touch ``edge`` of the nominal part at ``offset`` (d, m) from its middle (an
+    approach, as :class:`ApproachAction`), then push along ``alpha`` (rad from +y towards
+    +x) by ``travel`` (m of stage travel) or by ``dy`` (m along +y: the travel is
+    dy / cos alpha, and the pusher moves dx = dy tan alpha sideways), until one of
+    ``until``.
+
+    With ``inside_cone`` (the default) an ``alpha`` outside the contact's friction cone
+    on the part's nominal edge, -mu_c <= tan(alpha - the edge's head-on angle) <= mu_c
+    with mu_c the experiment's tip friction, is refused at load: the tip would slide
+    along the edge instead of carrying it. Outcomes: ``done``, ``distance`` (no contact
+    within ``max_distance``), or the event that ended the push.
+    """
+
+    kind: Literal["push"] = "push"
+    edge: Literal["near", "far", "left", "right"] = "near"
+    offset: Length = "0 um"
+    alpha: Angle = "0 deg"
+    travel: Annotated[Length, Field(gt=0)] | None = None
+    dy: Annotated[Length, Field(gt=0)] | None = None
+    speed: PositiveVelocity = "0.2 mm/s"
+    standoff: Annotated[Length, Field(ge=0)] = "50 um"
+    max_distance: Annotated[Length, Field(gt=0)] = "200 um"
+    until: list[EventName] = Field(default_factory=list)
+    inside_cone: bool = True
+
+    @model_validator(mode="after")
+    def _one_distance(self) -> Self:
+        if (self.travel is None) == (self.dy is None):
+            raise PydanticCustomError("push", "expected exactly one of: travel, dy")
+        if self.dy is not None and math.cos(self.alpha) < 0.05:
+            raise PydanticCustomError(
+                "push",
+                "dy needs a push along +y (|alpha| below 87 deg); give the travel instead",
+            )
+        return self
+
+    def distance(self) -> float:
+        """The stage travel of the push after the touch (m)."""
+        if self.travel is not None:
+            return self.travel
+        assert self.dy is not None
+        return self.dy / math.cos(self.alpha)
+
+
 #: Any action, told apart by its ``kind``.
 ActionSpec = Annotated[
-    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction,
+    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction | PushAction,
     Field(discriminator="kind"),
 ]

@@ -9,12 +9,27 @@ and an experiment's ``settings:`` with the ranges the profile allows.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from micropush.mechanics.geometry import (
+    EDGE_DIRECTIONS,
+    edge_facing,
+    inside_friction_cone,
+    push_angle,
+)
 from micropush.spec.messages import Path
 
-__all__ = ["ACTION_NEEDS", "required_capabilities", "settings_problems"]
+__all__ = [
+    "ACTION_NEEDS",
+    "actions",
+    "cone_problems",
+    "required_capabilities",
+    "settings_problems",
+]
 
 #: The capabilities each action kind uses.
 ACTION_NEEDS: dict[str, tuple[str, ...]] = {
@@ -23,7 +38,22 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "move_to": ("stage", "force"),
     "approach": ("stage", "force"),
     "move": ("stage", "force"),
+    "push": ("stage", "force"),
 }
+
+
+def actions(experiment: Any, resolve_macro: Callable[[str], Any]) -> list[tuple[Path, str, Any]]:
+    """Every action of the experiment's composed machine (its macros bound by their
+    ``with:`` values): where in the experiment (a data path) it comes from, a name for
+    it, and the action spec."""
+    found: list[tuple[Path, str, Any]] = []
+    run = experiment.run
+    if getattr(run, "states", None) is None:
+        machine = resolve_macro(run.use).bind(dict(run.with_))
+        _machine(machine, ("run", "use"), resolve_macro, found, f"macro {run.use!r}", depth=0)
+    else:
+        _machine(run, ("run",), resolve_macro, found, "", depth=0)
+    return found
 
 
 def required_capabilities(
@@ -32,18 +62,9 @@ def required_capabilities(
     """Each capability the experiment needs: where in the experiment (a data path) it is
     first needed, and by what."""
     found: dict[str, tuple[Path, str]] = {}
-    run = experiment.run
-    if getattr(run, "states", None) is None:
-        _machine(
-            resolve_macro(run.use).bind(dict(run.with_)),
-            ("run", "use"),
-            resolve_macro,
-            found,
-            f"macro {run.use!r}",
-            depth=0,
-        )
-    else:
-        _machine(run, ("run",), resolve_macro, found, "", depth=0)
+    for where, what, action in actions(experiment, resolve_macro):
+        for cap in ACTION_NEEDS.get(action.kind, ()):
+            found.setdefault(cap, (where, what))
     if experiment.goal is not None:
         found.setdefault("camera", (("goal",), "the goal (judged on the camera's pose estimate)"))
     return found
@@ -53,7 +74,7 @@ def _machine(
     machine: Any,
     at: Path,
     resolve_macro: Callable[[str], Any],
-    found: dict[str, tuple[Path, str]],
+    found: list[tuple[Path, str, Any]],
     via: str,
     depth: int,
 ) -> None:
@@ -74,8 +95,43 @@ def _machine(
             continue
         kind = state.action.kind
         what = f"{via}: state {name!r} ({kind})" if via else f"state {name!r} ({kind})"
-        for cap in ACTION_NEEDS.get(kind, ()):
-            found.setdefault(cap, (where, what))
+        found.append((where, what, state.action))
+
+
+def cone_problems(
+    experiment: Any, profile: Any, resolve_macro: Callable[[str], Any]
+) -> list[tuple[Path, str]]:
+    """Each push (``inside_cone``) whose alpha lies outside the friction cone of its
+    edge on the nominal part, with the experiment's tip friction (its ``settings``, else
+    the profile's); none where neither states one."""
+    mu = experiment.settings.tip_friction
+    if mu is None:
+        mu = profile.tip_friction()
+    if mu is None:
+        return []
+    wp = experiment.workpiece
+    vertices = wp.shape.vertices()
+    pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
+    out: list[tuple[Path, str]] = []
+    for where, what, action in actions(experiment, resolve_macro):
+        if action.kind != "push" or not action.inside_cone:
+            continue
+        edge = edge_facing(vertices, pose, EDGE_DIRECTIONS[action.edge])
+        head_on = push_angle(vertices, pose, edge)
+        if inside_friction_cone(action.alpha, head_on, mu):
+            continue
+        lo, hi = math.degrees(head_on - math.atan(mu)), math.degrees(head_on + math.atan(mu))
+        own = len(where) >= 2 and where[-2] == "states"
+        path = (*where, "action", "alpha") if own else where
+        out.append(
+            (
+                path,
+                f"{what}: alpha {math.degrees(action.alpha):g} deg is outside the friction "
+                f"cone of the {action.edge} edge, {lo:.1f} to {hi:.1f} deg (tip friction "
+                f"{mu:g}); the tip would slide along the edge (inside_cone: false allows it)",
+            )
+        )
+    return out
 
 
 def settings_problems(experiment: Any, profile: Any) -> list[tuple[Path, str]]:

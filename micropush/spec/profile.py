@@ -180,6 +180,10 @@ class ProfileSpec(SpecModel):
         range: none on a rig whose profile states no such physics."""
         return {}
 
+    def tip_friction(self) -> float | None:
+        """The tip/part friction coefficient µ_c the profile states, if it states one."""
+        return None
+
     def with_settings(self, settings: dict[str, float]) -> Self:
         """This profile with an experiment's ``settings`` (checked by the caller
         against :meth:`settable`) in place."""
@@ -369,6 +373,9 @@ class SimulatedProfileSpec(ProfileSpec):
 
     def settable(self) -> dict[str, tuple[float, float]]:
         return {"tip_friction": self.pusher.tip_friction_range}
+
+    def tip_friction(self) -> float | None:
+        return self.pusher.tip_friction
 
     def with_settings(self, settings: dict[str, float]) -> Self:
         if not settings:
