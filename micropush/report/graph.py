@@ -23,8 +23,10 @@ BindMacro = Callable[[str, dict[str, object]], MachineSpec]
 
 
 def _label(text: str) -> str:
-    """``text`` inside a quoted Mermaid label (its entity codes for the quote and #)."""
-    return text.replace("#", "#35;").replace('"', "#quot;")
+    """``text`` as a Mermaid label (entity codes for #, quotes and angle brackets)."""
+    for char, code in (("#", "#35;"), ('"', "#quot;"), ("<", "#lt;"), (">", "#gt;")):
+        text = text.replace(char, code)
+    return text
 
 
 @dataclass
@@ -53,15 +55,16 @@ class _Writer:
                 self.lines.append(f'{pad}state "{_label(name)}" as {sid}')
                 assert state.action is not None
                 self.lines.append(f"{pad}{sid} : {state.action.kind}")
-        used = {t for s in machine.states.values() for t in s.on.values() if t in TERMINALS}
+        used = {t for s in machine.states.values() for t in s.targets() if t in TERMINALS}
         for name in TERMINALS:
             if name in used:
                 self.lines.append(f'{pad}state "{name}" as {ends[name]}')
         self.lines.append(f"{pad}[*] --> {ids[machine.initial]}")
         for name, state in machine.states.items():
-            for event, target in state.on.items():
+            for event, _, target, when in state.exits():
                 dest = ids[target] if target in ids else ends[target]
-                self.lines.append(f"{pad}{ids[name]} --> {dest} : {event}")
+                label = f"{event} [{_label(when)}]" if when else event
+                self.lines.append(f"{pad}{ids[name]} --> {dest} : {label}")
 
 
 def mermaid(machine: MachineSpec, bind: BindMacro, title: str = "") -> str:

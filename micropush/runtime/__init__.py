@@ -5,7 +5,7 @@ the limits (:mod:`.safety`) and writes the run directory (:mod:`.recorder`).
 """
 
 from micropush.runtime.clock import WallPacer
-from micropush.runtime.executor import Abort, Executor, Outcome, StopRecord
+from micropush.runtime.executor import Abort, Executor, Outcome, Scope, StopRecord
 from micropush.runtime.interrupt import StopRequest, catch_signals
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits, Supervisor
@@ -27,6 +27,7 @@ __all__ = [
     "Outcome",
     "Recorder",
     "RunResult",
+    "Scope",
     "StopRecord",
     "StopRequest",
     "Supervisor",

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections import Counter, deque
 from collections.abc import Callable, Collection, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -47,8 +47,10 @@ from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
 from micropush.signals.events import SAFETY_EVENTS, Event
+from micropush.spec.expressions import EventView, ExpressionError, PoseView, evaluate
+from micropush.spec.machine import si_value
 
-__all__ = ["Abort", "Executor", "Outcome", "Recording", "StopRecord", "robust_rms"]
+__all__ = ["Abort", "Executor", "Outcome", "Recording", "Scope", "StopRecord", "robust_rms"]
 
 
 #: Camera frames the final pose estimate averages over.
@@ -78,10 +80,25 @@ class Abort(Exception):
 
 @dataclass
 class Outcome:
-    """How an action ended: the event name the state machine reacts to."""
+    """How an action ended: the event name the state machine reacts to, and the
+    event's time (s) and value where a detector found it."""
 
     event: str
     detail: str = ""
+    t: float = field(default=math.nan, compare=False)
+    value: float = field(default=math.nan, compare=False)
+
+
+@dataclass
+class Scope:
+    """What one running machine's guards and ``set`` actions see: its bound values and
+    variables (SI), the visits of each state, and the latest outcome."""
+
+    values: dict[str, object]
+    variables: dict[str, object]
+    visits: Counter[str]
+    state: str = ""
+    outcome: Outcome | None = None
 
 
 @dataclass(frozen=True)
@@ -193,19 +210,36 @@ class Executor:
             "approach": self._approach,
             "move": self._move,
             "push": self._push,
+            "set": self._set,
         }
+        self.scopes: list[Scope] = []
 
     # ------------------------------------------------------------------ machine
     def run_machine(self, machine: Any, name: str) -> str:
         """Run a machine spec to a terminal state and return that state's name."""
-        fsm = CompiledMachine(machine)
+        scope = Scope(
+            {k: si_value(v) for k, v in machine.values.items()},
+            {k: si_value(v) for k, v in machine.variables.items()},
+            Counter(),
+        )
+        self.scopes.append(scope)
+        fsm = CompiledMachine(machine, guard=lambda when: self._holds(when, scope))
         parent = self.state_path
         self.machine_path = f"{parent}/{name}" if parent else name
         try:
             while not fsm.finished:
                 current = fsm.state
                 self.state_path = f"{self.machine_path}.{current}"
+                scope.state = current
+                scope.visits[current] += 1
+                bound = fsm.current().max_visits
+                if bound is not None and scope.visits[current] > bound:
+                    self._transition(
+                        current, "failed", "max_visits", f"entered more than {bound} times"
+                    )
+                    return "failed"
                 outcome = self._execute_state(fsm.current())
+                scope.outcome = outcome
                 if not fsm.accepts(outcome.event):
                     self._transition(
                         current,
@@ -216,14 +250,62 @@ class Executor:
                         else f"no transition for {outcome.event!r} in state {current!r}",
                     )
                     return "failed"
-                self._transition(current, fsm.fire(outcome.event), outcome.event, outcome.detail)
+                target = fsm.fire(outcome.event)
+                if target is None:
+                    self._transition(
+                        current,
+                        "failed",
+                        outcome.event,
+                        f"no exit for {outcome.event!r} in state {current!r} whose guard holds",
+                    )
+                    return "failed"
+                self._transition(current, target, outcome.event, outcome.detail)
             return fsm.state
         except Abort as exc:
             self._transition(fsm.state, "aborted", exc.event, exc.reason)
             raise
         finally:
+            self.scopes.pop()
             self.state_path = parent
             self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
+
+    def _names(self, scope: Scope) -> dict[str, object]:
+        """The names an expression of ``scope``'s machine sees, now."""
+        pose = self.estimated_pose() or (math.nan, math.nan, math.nan)
+        latest = scope.outcome or Outcome("")
+        return {
+            **scope.values,
+            **scope.variables,
+            "pose": PoseView(*pose),
+            "event": EventView(latest.event, latest.t, latest.value),
+            "visits": scope.visits[scope.state],
+        }
+
+    def _holds(self, when: str, scope: Scope) -> bool:
+        """Whether a guard holds; one that cannot be evaluated aborts the run."""
+        try:
+            value = evaluate(when, self._names(scope))
+        except ExpressionError as e:
+            raise Abort(f"{self.state_path}: guard {when!r}: {e.message}", "fault") from None
+        if not isinstance(value, bool):
+            raise Abort(
+                f"{self.state_path}: guard {when!r} gave {value!r}, not true/false", "fault"
+            )
+        return value
+
+    def _set(self, action: Any) -> Outcome:
+        """Assign the current machine's variables, in order."""
+        scope = self.scopes[-1]
+        for name, given in action.values.items():
+            value = si_value(given)
+            if isinstance(value, str):
+                try:
+                    value = evaluate(value, self._names(scope))
+                except ExpressionError as e:
+                    text = f"{self.state_path}: set {name}: {e.message}"
+                    raise Abort(text, "aborted") from None
+            scope.variables[name] = value
+        return Outcome("done")
 
     def _execute_state(self, spec: Any) -> Outcome:
         if spec.use is not None:
@@ -457,7 +539,7 @@ class Executor:
         )
         if event.type in SAFETY_EVENTS:
             self._abort_on(event, recorded=True)
-        return Outcome(event.type, event.detector)
+        return Outcome(event.type, event.detector, event.t, event.value)
 
     def _abort_on(self, event: Event, recorded: bool = False) -> None:
         """End the run on a safety event (motion has stopped by now)."""

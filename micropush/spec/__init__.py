@@ -12,6 +12,7 @@ from micropush.spec.actions import (
     MoveAction,
     MoveToAction,
     PushAction,
+    SetAction,
     TareAction,
     WaitAction,
 )
@@ -36,9 +37,10 @@ from micropush.spec.experiment import (
     SettingsSpec,
     WorkpieceSpec,
 )
+from micropush.spec.expressions import ExpressionError, check_expression, evaluate
 from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
 from micropush.spec.limits import LimitsSpec, TravelSpec
-from micropush.spec.machine import MachineSpec, StateSpec
+from micropush.spec.machine import ExitSpec, MachineSpec, StateSpec
 from micropush.spec.macro import MacroSpec, ParameterSpec
 from micropush.spec.profile import (
     BaselineSpec,
@@ -83,7 +85,9 @@ __all__ = [
     "CusumDetectorSpec",
     "DetectorSpec",
     "EnvelopeDetectorSpec",
+    "ExitSpec",
     "ExperimentSpec",
+    "ExpressionError",
     "FaultSpec",
     "FieldSpec",
     "FrictionSpec",
@@ -113,6 +117,7 @@ __all__ = [
     "RunUseSpec",
     "SceneSpec",
     "SensorSpec",
+    "SetAction",
     "SettingsSpec",
     "ShapeSpec",
     "SimulatedProfileSpec",
@@ -128,7 +133,9 @@ __all__ = [
     "WaitAction",
     "WallSpec",
     "WorkpieceSpec",
+    "check_expression",
     "default_detectors",
+    "evaluate",
     "required_capabilities",
     "settings_problems",
 ]

@@ -16,6 +16,7 @@ from pydantic_core import PydanticCustomError
 
 from micropush.signals.events import EVENT_TYPES
 from micropush.spec.base import SpecModel
+from micropush.spec.quantities import Scalar
 from micropush.units import Angle, Length, Time, Velocity
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "MoveAction",
     "MoveToAction",
     "PushAction",
+    "SetAction",
     "TareAction",
     "WaitAction",
 ]
@@ -153,8 +155,17 @@ class PushAction(SpecModel):
         return self.dy / math.cos(self.alpha)
 
 
+class SetAction(SpecModel):
+    """Assign the machine's ``variables``: each value is a quantity (``"50 um"``), a
+    number, or an expression (:mod:`micropush.spec.expressions`), evaluated in order, so
+    a later one sees the earlier ones set. Outcome: ``done``."""
+
+    kind: Literal["set"] = "set"
+    values: Annotated[dict[str, Scalar], Field(min_length=1, max_length=32)]
+
+
 #: Any action, told apart by its ``kind``.
 ActionSpec = Annotated[
-    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction | PushAction,
+    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction | PushAction | SetAction,
     Field(discriminator="kind"),
 ]

@@ -39,6 +39,7 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "approach": ("stage", "force"),
     "move": ("stage", "force"),
     "push": ("stage", "force"),
+    "set": (),
 }
 
 

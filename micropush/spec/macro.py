@@ -85,6 +85,7 @@ class MacroSpec(SpecModel):
     name: str
     description: str = ""
     parameters: dict[str, ParameterSpec] = Field(default_factory=dict)
+    variables: Annotated[dict[str, Scalar], Field(max_length=64)] = Field(default_factory=dict)
     initial: str
     states: Annotated[dict[str, StateSpec], Field(min_length=1)]
 
@@ -96,7 +97,13 @@ class MacroSpec(SpecModel):
         """Validate the states with every ``$parameter`` at its default value."""
         if not isinstance(data, dict):
             return handler(data)
-        template = copy.deepcopy({"initial": data.get("initial"), "states": data.get("states")})
+        template = copy.deepcopy(
+            {
+                "initial": data.get("initial"),
+                "states": data.get("states"),
+                "variables": data.get("variables") or {},
+            }
+        )
         params = data.get("parameters")
         params = params if isinstance(params, dict) else {}
         defaults = {
@@ -139,7 +146,8 @@ class MacroSpec(SpecModel):
 
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:
-        check_machine(type(self).__name__, self.initial, self.states)
+        defaults = {k: p.default for k, p in self.parameters.items()}
+        check_machine(type(self).__name__, self.initial, self.states, defaults, self.variables)
         return self
 
     def bind_data(
@@ -170,9 +178,10 @@ class MacroSpec(SpecModel):
         template = self._template or {
             "initial": self.initial,
             "states": self.model_dump(mode="json", include={"states"})["states"],
+            "variables": dict(self.variables),
         }
         origins = {path: name for path, name in parameter_refs(template)}
-        return substitute(template, merged), origins
+        return substitute(template, merged) | {"values": merged}, origins
 
     def bind(self, values: Mapping[str, object] | None = None) -> MachineSpec:
         """Substitute parameter ``values`` (defaults for the rest) and validate.
@@ -189,4 +198,7 @@ class MacroSpec(SpecModel):
 
     def machine(self) -> MachineSpec:
         """The machine with every parameter at its default."""
-        return MachineSpec(initial=self.initial, states=self.states)
+        defaults = {k: p.default for k, p in self.parameters.items()}
+        return MachineSpec(
+            initial=self.initial, states=self.states, variables=self.variables, values=defaults
+        )

@@ -124,3 +124,21 @@ def test_a_profile_or_a_missing_file_is_one_located_line(
     assert cli.main(["graph", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown macro 'no_such'" in err[0]
+
+
+def test_a_guarded_exit_shows_its_guard() -> None:
+    machine = MachineSpec.model_validate(
+        {
+            "initial": "a",
+            "variables": {"n": 0},
+            "states": {
+                "a": {
+                    "action": {"kind": "set", "values": {"n": "n + 1"}},
+                    "on": {"done": [{"when": "n < 3", "to": "a"}, {"to": "succeeded"}]},
+                }
+            },
+        }
+    )
+    lines = mermaid(machine, _bind).splitlines()
+    assert "    s1 --> s1 : done [n #lt; 3]" in lines
+    assert "    s1 --> s2 : done" in lines

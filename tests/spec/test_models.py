@@ -45,6 +45,7 @@ def test_all_is_complete() -> None:
         "capabilities",
         "detectors",
         "experiment",
+        "expressions",
         "geometry",
         "limits",
         "machine",
