@@ -66,6 +66,16 @@ def robust_rms(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(finite - np.median(finite))))
 
 
+class StateTimeout(Exception):
+    """Raised inside the executor when a state's ``timeout`` has passed (motion has
+    stopped); ``owner`` is the index of that state's deadline, so the machine that owns
+    the state ends it with the ``timeout`` event and inner machines unwind."""
+
+    def __init__(self, owner: int) -> None:
+        super().__init__(f"deadline {owner} passed")
+        self.owner = owner
+
+
 class Abort(Exception):
     """Raised inside the executor to end the run as ``aborted``; ``event`` names what
     ended it (``force_limit``, ``fault``, ``travel_limit``, ``interrupted``,
@@ -213,6 +223,7 @@ class Executor:
             "set": self._set,
         }
         self.scopes: list[Scope] = []
+        self.deadlines: list[float] = []
 
     # ------------------------------------------------------------------ machine
     def run_machine(self, machine: Any, name: str) -> str:
@@ -238,7 +249,7 @@ class Executor:
                         current, "failed", "max_visits", f"entered more than {bound} times"
                     )
                     return "failed"
-                outcome = self._execute_state(fsm.current())
+                outcome = self._timed_state(fsm.current(), current)
                 scope.outcome = outcome
                 if not fsm.accepts(outcome.event):
                     self._transition(
@@ -264,10 +275,42 @@ class Executor:
         except Abort as exc:
             self._transition(fsm.state, "aborted", exc.event, exc.reason)
             raise
+        except StateTimeout:
+            self._transition(fsm.state, "failed", "timeout", "an enclosing state timed out")
+            raise
         finally:
             self.scopes.pop()
             self.state_path = parent
             self.machine_path = parent.rsplit(".", 1)[0] if parent else ""
+
+    def _timed_state(self, spec: Any, name: str) -> Outcome:
+        """Execute a state under its ``timeout`` (if any): a deadline that passes ends it
+        with ``timeout``; an outer state's deadline unwinds through it."""
+        if spec.timeout is None:
+            return self._execute_state(spec)
+        self.deadlines.append(self.rig.time + spec.timeout)
+        owner = len(self.deadlines) - 1
+        try:
+            return self._execute_state(spec)
+        except StateTimeout as exc:
+            if exc.owner != owner:
+                raise
+            return Outcome("timeout", f"state {name!r} took longer than {spec.timeout:g} s")
+        finally:
+            del self.deadlines[owner:]
+
+    def _deadline_passed(self) -> None:
+        """Raise :class:`StateTimeout` for the outermost state whose deadline has passed."""
+        for i, deadline in enumerate(self.deadlines):
+            if self.rig.time >= deadline - 0.5 / self.rig.sample_rate_Hz:
+                raise StateTimeout(i)
+
+    def _until_deadline(self, n: int) -> int:
+        """``n`` samples, or fewer if a state's deadline comes first."""
+        if not self.deadlines:
+            return n
+        left = (min(self.deadlines) - self.rig.time) * self.rig.sample_rate_Hz
+        return max(0, min(n, math.ceil(left - 1e-9)))
 
     def _names(self, scope: Scope) -> dict[str, object]:
         """The names an expression of ``scope``'s machine sees, now."""
@@ -372,7 +415,10 @@ class Executor:
     def _wait(self, action: Any) -> Outcome:
         n = round(action.duration * self.rig.sample_rate_Hz)
         while n > 0:
-            blk, _ = self._read(min(n, self.block))
+            step = self._until_deadline(min(n, self.block))
+            if step == 0:
+                self._deadline_passed()
+            blk, _ = self._read(step)
             n -= len(blk)
         return Outcome("done")
 
@@ -465,12 +511,16 @@ class Executor:
         at_event = final = np.array(self.rig.stage.position())
         self._in_move = True
         interrupted = False
+        late = False
         try:
             while not status.done:
-                blk, events = self._read(self.block)
+                blk, events = self._read(max(1, self._until_deadline(self.block)))
                 final = blk.stage[-1]
                 if not interrupted and self._stop_requested():
                     interrupted = True
+                    self.rig.stage.stop()
+                if not late and self.deadlines and self._until_deadline(1) == 0:
+                    late = True
                     self.rig.stage.stop()
                 end = status.stop_sample if status.done else None
                 hits = [
@@ -505,6 +555,8 @@ class Executor:
             self._abort_on(safety)
         if interrupted:
             self._interrupt()
+        if late and found is None:
+            self._deadline_passed()
         return outcome
 
     def _ended(

@@ -11,8 +11,8 @@ machine's named constants), which guards and ``set`` read.
 Checked at load: every target exists; every guard and ``set`` value is an expression
 over known names that gives the right type; ``set`` assigns declared variables only;
 every state is reachable from ``initial``; every loop has a bound (a state of it with
-``max_visits``, or a guarded exit); every event a state's action waits for (``until``)
-has an exit.
+``max_visits``, or a guarded exit); every event a state's action waits for (``until``),
+and ``timeout`` for a state with one, has an exit.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from micropush.spec.actions import TERMINALS, ActionSpec, EventName
 from micropush.spec.base import SpecModel
 from micropush.spec.expressions import ExpressionError, check_expression
 from micropush.spec.quantities import Scalar
-from micropush.units import DIMENSIONS, UnitError, parse_quantity
+from micropush.units import DIMENSIONS, Time, UnitError, parse_quantity
 
 #: Most states a machine may have (a generated grid of moves fits; a hostile file does
 #: not grow without bound).
@@ -48,7 +48,9 @@ class StateSpec(SpecModel):
     """One state: exactly one of ``action`` or ``use`` (+ ``with``), and its edges.
 
     ``max_visits`` bounds how often the state may be entered in one run of its machine:
-    one more entry fails the machine (a loop's bound).
+    one more entry fails the machine (a loop's bound). ``timeout`` (s) bounds how long
+    the state may take, its nested macro's states included: then motion stops and the
+    state ends with the ``timeout`` event.
     """
 
     action: ActionSpec | None = None
@@ -58,6 +60,7 @@ class StateSpec(SpecModel):
         default_factory=dict
     )
     max_visits: Annotated[int, Field(ge=1)] | None = None
+    timeout: Annotated[Time, Field(gt=0)] | None = None
 
     @model_validator(mode="after")
     def _action_or_use(self) -> Self:
@@ -155,9 +158,15 @@ def check_machine(
                         check_expression(expr, samples, "number")
                     except ExpressionError as e:
                         errors.append(_error("expression", e.message, loc, expr))
-        for event in getattr(action, "until", None) or ():
+        awaited = list(getattr(action, "until", None) or ())
+        awaited += ["timeout"] if state.timeout is not None else []
+        for event in awaited:
             if event not in state.on:
-                text = f"the action waits for {event!r} but the state has no exit for it"
+                text = (
+                    f"the state waits for {event!r} but has no exit for it"
+                    if event == "timeout"
+                    else f"the action waits for {event!r} but the state has no exit for it"
+                )
                 errors.append(_error("unhandled", text, ("states", name, "on"), dict(state.on)))
     if errors or initial not in states:
         raise ValidationError.from_exception_data(title, errors)

@@ -173,3 +173,74 @@ def test_expressions_are_bounded() -> None:
         check_expression("[x for x in (1, 2)]", {}, "number")
     with pytest.raises(ExpressionError):
         evaluate("9 ** 9 ** 9", {})
+
+
+TIMED = """
+initial: tare
+states:
+  tare:
+    action: {kind: tare}
+    on: {done: approach}
+  approach:
+    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
+    on: {contact: push, distance: failed}
+  push:
+    timeout: "50 ms"
+    action: {kind: move, distance: "300 um"}
+    on: {done: failed, timeout: rest}
+  rest:
+    timeout: "20 ms"
+    action: {kind: wait, duration: "1 s"}
+    on: {done: failed, timeout: succeeded}
+"""
+
+
+def _transitions(run: Path) -> list[dict[str, object]]:
+    return [json.loads(x) for x in (run / "transitions.jsonl").read_text().splitlines()]
+
+
+def test_a_state_times_out_and_motion_stops(tmp_path: Path) -> None:
+    path = _file(tmp_path, TIMED)
+    experiment = load_experiment(path)
+    result = run_experiment(
+        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
+    )
+    assert result.summary.status == "succeeded", result.summary.reason
+    rows = _transitions(tmp_path / "run")
+    entered = next(r["t"] for r in rows if r["to"] == "push")
+    left = next(r for r in rows if r["from"] == "push")
+    assert left["event"] == "timeout" and left["to"] == "rest"
+    assert 0.05 <= left["t"] - entered < 0.06
+    rested = next(r for r in rows if r["from"] == "rest")
+    assert rested["event"] == "timeout"
+    assert rested["t"] - left["t"] == pytest.approx(0.02, abs=1e-3)
+
+
+def test_an_enclosing_state_s_timeout_ends_its_macro(tmp_path: Path) -> None:
+    run = """
+initial: tare
+states:
+  tare:
+    action: {kind: tare}
+    on: {done: pushing}
+  pushing:
+    use: approach_push_retract
+    timeout: "0.5 s"
+    on: {succeeded: failed, failed: failed, timeout: succeeded}
+"""
+    experiment = load_experiment(_file(tmp_path, run))
+    result = run_experiment(
+        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
+    )
+    assert result.summary.status == "succeeded", result.summary.reason
+    rows = _transitions(tmp_path / "run")
+    inner = [r for r in rows if r["machine"] != "run"]
+    assert inner[-1]["to"] == "failed" and inner[-1]["event"] == "timeout"
+    outer = rows[-1]
+    assert outer["from"] == "pushing" and outer["event"] == "timeout"
+
+
+def test_a_timeout_needs_an_exit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _file(tmp_path, TIMED.replace("on: {done: failed, timeout: rest}", "on: {done: rest}"))
+    (line,) = _validate(path, capsys)
+    assert "the state waits for 'timeout' but has no exit for it" in line
