@@ -119,6 +119,24 @@ def inside_friction_cone(alpha: float, normal_angle: float, mu: float) -> bool:
     return math.cos(d) > 0.0 and abs(math.tan(d)) <= mu * (1.0 + 1e-12)
 
 
+def fit_edge(points: ArrayLike, near_angle: float) -> tuple[FloatArray, float, float]:
+    """The straight edge through touched ``points`` (world, m; at least two): its point
+    nearest their centroid, its angle against world x (rad, the one of the two
+    directions nearest ``near_angle``) and the span of the points along it (m). A total
+    least-squares fit: every touch has the same error, across the edge."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 2:
+        raise MechanicsError("an edge needs at least two touched points")
+    centre = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - centre)
+    d = vt[0]
+    theta = math.atan2(d[1], d[0])
+    turn = (theta - near_angle + math.pi / 2) % math.pi - math.pi / 2
+    theta = near_angle + turn
+    along = (p - centre) @ np.array([math.cos(theta), math.sin(theta)])
+    return centre, theta, float(along.max() - along.min())
+
+
 def edge_point(vertices: ArrayLike, pose: ArrayLike, edge: int, offset: float) -> FloatArray:
     """World point on ``edge`` at ``offset`` (m) from its middle, towards its end vertex."""
     v = np.asarray(vertices, dtype=float)

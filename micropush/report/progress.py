@@ -23,6 +23,8 @@ def estimated_duration(machine: Any) -> float:
             total += a.distance / a.speed
         elif a.kind == "approach":
             total += (a.standoff + a.max_distance) / a.speed + 1.0
+        elif a.kind == "probe":
+            total += len(a.offsets) * (3 * a.standoff + a.max_distance) / a.speed + 1.0
         elif a.kind == "push":
             total += (a.standoff + a.max_distance + a.distance()) / a.speed + 1.0
         else:

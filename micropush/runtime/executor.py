@@ -25,6 +25,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any, Protocol
 
 import numpy as np
@@ -38,6 +39,7 @@ from micropush.mechanics.geometry import (
     EDGE_DIRECTIONS,
     edge_facing,
     edge_point,
+    fit_edge,
     outward_normals,
     rotation,
 )
@@ -47,7 +49,7 @@ from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
 from micropush.signals.events import SAFETY_EVENTS, Event
-from micropush.spec.expressions import EventView, ExpressionError, PoseView, evaluate
+from micropush.spec.expressions import EdgeView, EventView, ExpressionError, PoseView, evaluate
 from micropush.spec.machine import si_value
 
 __all__ = ["Abort", "Executor", "Outcome", "Recording", "Scope", "StopRecord", "robust_rms"]
@@ -221,7 +223,9 @@ class Executor:
             "move": self._move,
             "push": self._push,
             "set": self._set,
+            "probe": self._probe,
         }
+        self.edge = EdgeView(math.nan, math.nan, math.nan, math.nan, 0)
         self.scopes: list[Scope] = []
         self.deadlines: list[float] = []
 
@@ -322,6 +326,7 @@ class Executor:
             "pose": PoseView(*pose),
             "event": EventView(latest.event, latest.t, latest.value),
             "visits": scope.visits[scope.state],
+            "edge": self.edge,
         }
 
     def _holds(self, when: str, scope: Scope) -> bool:
@@ -440,6 +445,47 @@ class Executor:
         d = action.distance()
         target = (x + d * math.sin(action.alpha), y + d * math.cos(action.alpha))
         return self.guarded_move(target, action.speed, set(action.until))
+
+    def _probe(self, action: Any) -> Outcome:
+        """Touch the edge at each offset, back off, and fit the edge to the touches."""
+        wp = self.workpiece
+        v = wp.shape.vertices()
+        pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
+        edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
+        out_normal = outward_normals(v)[edge] @ rotation(pose[2]).T
+        along = rotation(pose[2]) @ (v[(edge + 1) % len(v)] - v[edge])
+        touches: list[np.ndarray] = []
+        for offset in action.offsets:
+            spot = SimpleNamespace(
+                edge=action.edge,
+                offset=offset,
+                standoff=action.standoff,
+                speed=action.speed,
+                max_distance=action.max_distance,
+            )
+            out = self._approach_edge(spot, {"contact"})
+            if out.event not in ("contact", "distance"):
+                return out
+            here = np.array(self.rig.stage.position())
+            if out.event == "contact":
+                touches.append(here + self.stops[-1].travel_m * out_normal)
+                back = here + action.standoff * out_normal
+            else:
+                back = here + action.max_distance * out_normal
+            speed = max(action.speed, self.policy.positioning_speed)
+            self.guarded_move((float(back[0]), float(back[1])), speed, set())
+        if len(touches) < 2:
+            return Outcome("distance", f"the probe touched the edge {len(touches)} time(s)")
+        centre, theta, extent = fit_edge(touches, math.atan2(along[1], along[0]))
+        self.edge = EdgeView(float(centre[0]), float(centre[1]), theta, extent, len(touches))
+        self._event(
+            Event("probe", self.rig.time, "runtime", theta, self.rig.samples - 1, action.edge),
+            x_um=self.edge.x * 1e6,
+            y_um=self.edge.y * 1e6,
+            extent_um=extent * 1e6,
+            touches=len(touches),
+        )
+        return Outcome("done")
 
     def _approach_edge(self, action: Any, until: set[str]) -> Outcome:
         wp = self.workpiece

@@ -38,9 +38,12 @@ EVENT_TYPES: tuple[str, ...] = SIGNAL_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES +
 #: arrived, stopped, timeout); a stop was requested by a signal and motion has stopped
 #: (``detail`` the reason, ``interrupted (SIGTERM)``); the supervisor refused a move whose
 #: target lies outside the travel box (``detail`` which axis and by how much); a write of
-#: the run record failed and motion has stopped (``detail`` why: a full disk).
+#: the run record failed and motion has stopped (``detail`` why: a full disk); a probe
+#: fitted an edge to its touches (``value`` its angle in rad, with its point, extent and
+#: touches).
 RECORD_EVENTS: tuple[str, ...] = (
     "tare",
+    "probe",
     "noise_warning",
     "move",
     "move_end",

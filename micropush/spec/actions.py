@@ -27,6 +27,7 @@ __all__ = [
     "EventName",
     "MoveAction",
     "MoveToAction",
+    "ProbeAction",
     "PushAction",
     "SetAction",
     "TareAction",
@@ -155,6 +156,25 @@ class PushAction(SpecModel):
         return self.dy / math.cos(self.alpha)
 
 
+class ProbeAction(SpecModel):
+    """Find ``edge`` without vision: touch it at each of ``offsets`` (m from the middle of
+    the nominal edge) as an approach does, backing off by ``standoff`` after each touch,
+    and fit a straight edge to the touches. Expressions see the fit as ``edge.x``,
+    ``edge.y`` (its point nearest the touches' centroid, m), ``edge.theta`` (its angle
+    against x, rad), ``edge.extent`` (the span of the touches along it, m) and
+    ``edge.touches``. Outcomes: ``done`` with two touches or more, else ``distance``.
+    """
+
+    kind: Literal["probe"] = "probe"
+    edge: Literal["near", "far", "left", "right"] = "near"
+    offsets: Annotated[list[Length], Field(min_length=2, max_length=16)] = Field(
+        default_factory=lambda: ["-150 um", "0 um", "150 um"]
+    )
+    standoff: Annotated[Length, Field(gt=0)] = "30 um"
+    speed: PositiveVelocity = "0.2 mm/s"
+    max_distance: Annotated[Length, Field(gt=0)] = "150 um"
+
+
 class SetAction(SpecModel):
     """Assign the machine's ``variables``: each value is a quantity (``"50 um"``), a
     number, or an expression (:mod:`micropush.spec.expressions`), evaluated in order, so
@@ -166,6 +186,13 @@ class SetAction(SpecModel):
 
 #: Any action, told apart by its ``kind``.
 ActionSpec = Annotated[
-    TareAction | WaitAction | MoveToAction | ApproachAction | MoveAction | PushAction | SetAction,
+    TareAction
+    | WaitAction
+    | MoveToAction
+    | ApproachAction
+    | MoveAction
+    | PushAction
+    | ProbeAction
+    | SetAction,
     Field(discriminator="kind"),
 ]

@@ -40,6 +40,7 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "move": ("stage", "force"),
     "push": ("stage", "force"),
     "set": (),
+    "probe": ("stage", "force"),
 }
 
 

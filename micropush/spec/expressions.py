@@ -10,6 +10,8 @@ Names an expression may use:
 * ``event.type``, ``event.t``, ``event.value``: the outcome that leads out of the state
   (a guard) or the last one (a ``set``);
 * ``visits``: how many times the current state has been entered;
+* ``edge.x``, ``edge.y``, ``edge.theta``, ``edge.extent``, ``edge.touches``: the last
+  edge a ``probe`` found (m, rad; NaN before one);
 * units as factors: ``100 * um``, ``6 * deg``, ``2 * uN`` (SI values);
 * functions: abs, min, max, sqrt, sin, cos, tan, atan, atan2, hypot, degrees, radians.
 
@@ -34,6 +36,7 @@ __all__ = [
     "MAX_CHARS",
     "MAX_NODES",
     "UNITS",
+    "EdgeView",
     "EventView",
     "ExpressionError",
     "PoseView",
@@ -87,6 +90,18 @@ class PoseView:
 
 
 @dataclass(frozen=True)
+class EdgeView:
+    """The last probed edge as an expression sees it (m, m, rad, m, count); NaN and 0
+    before any probe."""
+
+    x: float
+    y: float
+    theta: float
+    extent: float
+    touches: int
+
+
+@dataclass(frozen=True)
 class EventView:
     """An outcome as an expression sees it: its type, time (s) and value."""
 
@@ -100,8 +115,13 @@ BUILTIN_SAMPLES: dict[str, object] = {
     "pose": PoseView(1e-4, 2e-4, 0.01),
     "event": EventView("done", 1.0, 1e-6),
     "visits": 1,
+    "edge": EdgeView(1e-4, -2.5e-4, 0.01, 3e-4, 3),
 }
-_OBJECT_FIELDS = {"pose": ("x", "y", "theta"), "event": ("type", "t", "value")}
+_OBJECT_FIELDS = {
+    "pose": ("x", "y", "theta"),
+    "event": ("type", "t", "value"),
+    "edge": ("x", "y", "theta", "extent", "touches"),
+}
 
 _ALLOWED = (
     ast.Expression,
@@ -159,7 +179,8 @@ def _parse(text: str) -> ast.Expression:
         if isinstance(node, ast.Attribute):
             base = node.value
             if not isinstance(base, ast.Name) or base.id not in _OBJECT_FIELDS:
-                raise ExpressionError("only pose.* and event.* have fields", node.col_offset)
+                text = "only pose.*, event.* and edge.* have fields"
+                raise ExpressionError(text, node.col_offset)
             if node.attr not in _OBJECT_FIELDS[base.id]:
                 fields = ", ".join(f"{base.id}.{f}" for f in _OBJECT_FIELDS[base.id])
                 raise ExpressionError(

@@ -25,7 +25,12 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from micropush.spec.actions import TERMINALS, ActionSpec, EventName
 from micropush.spec.base import SpecModel
-from micropush.spec.expressions import ExpressionError, check_expression
+from micropush.spec.expressions import (
+    BUILTIN_SAMPLES,
+    UNITS,
+    ExpressionError,
+    check_expression,
+)
 from micropush.spec.quantities import Scalar
 from micropush.units import DIMENSIONS, Time, UnitError, parse_quantity
 
@@ -112,15 +117,23 @@ def check_machine(
     states: dict[str, StateSpec],
     names: Mapping[str, str | float] | None = None,
     variables: Mapping[str, str | float] | None = None,
+    names_field: str = "values",
 ) -> None:
     """Check ``initial``, every target, guard, ``set``, reachability, loop bounds and
     awaited events (see the module docstring); ``names`` are the machine's parameters
-    and values, ``variables`` its variables. Raises a ``ValidationError`` located at
-    each offending value."""
+    and values (``names_field`` says which), ``variables`` its variables. Raises a
+    ``ValidationError`` located at each offending value."""
     errors: list[InitErrorDetails] = []
     listed = ", ".join(states)
     variables = dict(variables or {})
-    samples = {k: si_value(v) for k, v in {**(names or {}), **variables}.items()}
+    reserved = {*BUILTIN_SAMPLES, *UNITS}
+    given_names = {**(names or {}), **variables}
+    samples = {k: si_value(v) for k, v in given_names.items() if k not in reserved}
+    for where, given in ((names_field, names or {}), ("variables", variables)):
+        for name in given:
+            if name in reserved:
+                text = f"{name!r} is a name expressions have already: {', '.join(sorted(reserved))}"
+                errors.append(_error("reserved", text, (where, name), name))
     if initial not in states:
         errors.append(
             _error(

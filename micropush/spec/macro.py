@@ -147,7 +147,14 @@ class MacroSpec(SpecModel):
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:
         defaults = {k: p.default for k, p in self.parameters.items()}
-        check_machine(type(self).__name__, self.initial, self.states, defaults, self.variables)
+        check_machine(
+            type(self).__name__,
+            self.initial,
+            self.states,
+            defaults,
+            self.variables,
+            names_field="parameters",
+        )
         return self
 
     def bind_data(
