@@ -29,6 +29,7 @@ from types import SimpleNamespace
 from typing import Any, Protocol
 
 import numpy as np
+from pydantic import ValidationError
 
 from micropush.errors import RecordError, RunError, SafetyViolation
 from micropush.fsm import CompiledMachine
@@ -103,9 +104,11 @@ class Outcome:
 
 @dataclass
 class Scope:
-    """What one running machine's guards and ``set`` actions see: its bound values and
-    variables (SI), the visits of each state, and the latest outcome."""
+    """One running machine and what its guards, ``set`` actions and ``"$variable"``
+    references see: its bound values and variables (SI), the visits of each state, the
+    current state and the latest outcome."""
 
+    machine: Any
     values: dict[str, object]
     variables: dict[str, object]
     visits: Counter[str]
@@ -233,6 +236,7 @@ class Executor:
     def run_machine(self, machine: Any, name: str) -> str:
         """Run a machine spec to a terminal state and return that state's name."""
         scope = Scope(
+            machine,
             {k: si_value(v) for k, v in machine.values.items()},
             {k: si_value(v) for k, v in machine.variables.items()},
             Counter(),
@@ -362,7 +366,16 @@ class Executor:
             if result == "aborted":
                 raise Abort(f"macro {spec.use!r} aborted", "aborted")
             return Outcome(result, self.failure_detail if result == "failed" else "")
-        return self.handlers[spec.action.kind](spec.action)
+        scope = self.scopes[-1]
+        try:
+            action = scope.machine.action_of(scope.state, scope.variables)
+        except ValidationError as e:
+            problems = "; ".join(
+                f"{'.'.join(map(str, err['loc'][1:]))}: {err['msg']} (got {err['input']!r})"
+                for err in e.errors()
+            )
+            raise Abort(f"{self.state_path}: its action from the variables: {problems}") from None
+        return self.handlers[action.kind](action)
 
     def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
         if dst == "failed":

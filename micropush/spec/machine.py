@@ -17,10 +17,19 @@ and ``timeout`` for a state with one, has an exit.
 
 from __future__ import annotations
 
+import copy
+import re
 from collections.abc import Mapping
-from typing import Annotated, Self
+from typing import Annotated, Any, Self
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import (
+    Field,
+    ModelWrapValidatorHandler,
+    PrivateAttr,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from micropush.spec.actions import TERMINALS, ActionSpec, EventName
@@ -31,14 +40,54 @@ from micropush.spec.expressions import (
     ExpressionError,
     check_expression,
 )
+from micropush.spec.messages import Path
 from micropush.spec.quantities import Scalar
-from micropush.units import DIMENSIONS, Time, UnitError, parse_quantity
+from micropush.units import DIMENSIONS, SI_CONTEXT, Time, UnitError, parse_quantity
+
+_ACTIONS: TypeAdapter[Any] = TypeAdapter(ActionSpec)
 
 #: Most states a machine may have (a generated grid of moves fits; a hostile file does
 #: not grow without bound).
 MAX_STATES = 1000
 
-__all__ = ["ExitSpec", "MachineSpec", "StateSpec", "check_machine", "si_value"]
+__all__ = [
+    "ExitSpec",
+    "MachineSpec",
+    "StateSpec",
+    "check_machine",
+    "parameter_refs",
+    "si_value",
+    "substitute",
+]
+
+
+_REF = re.compile(r"^\$([A-Za-z_][A-Za-z0-9_]*)$")
+
+
+def parameter_refs(data: object, path: Path = ()) -> list[tuple[Path, str]]:
+    """Every ``"$name"`` string in ``data``, as (data path, parameter name)."""
+    if isinstance(data, str):
+        match = _REF.match(data)
+        return [(path, match.group(1))] if match else []
+    if isinstance(data, dict):
+        return [r for k, v in data.items() for r in parameter_refs(v, (*path, k))]
+    if isinstance(data, list):
+        return [r for i, v in enumerate(data) for r in parameter_refs(v, (*path, i))]
+    return []
+
+
+def substitute(data: Any, values: Mapping[str, object]) -> Any:
+    """A deep copy of ``data`` with each ``"$name"`` with a known name replaced."""
+    if isinstance(data, str):
+        match = _REF.match(data)
+        if match and match.group(1) in values:
+            return copy.deepcopy(values[match.group(1)])
+        return data
+    if isinstance(data, dict):
+        return {k: substitute(v, values) for k, v in data.items()}
+    if isinstance(data, list):
+        return [substitute(v, values) for v in data]
+    return data
 
 
 class ExitSpec(SpecModel):
@@ -274,10 +323,45 @@ class MachineSpec(SpecModel):
     variables: Annotated[dict[str, Scalar], Field(max_length=64)] = Field(default_factory=dict)
     values: Annotated[dict[str, Scalar], Field(max_length=64)] = Field(default_factory=dict)
 
+    _templates: dict[str, Any] = PrivateAttr(default_factory=dict)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _variable_refs(cls, data: Any, handler: ModelWrapValidatorHandler[Self]) -> Self:
+        """Validate each action with its ``"$variable"`` references at the variables'
+        initial values, and keep it as written for the runtime to fill in."""
+        if not isinstance(data, dict):
+            return handler(data)
+        variables = data.get("variables")
+        states = data.get("states")
+        templates: dict[str, Any] = {}
+        if isinstance(variables, dict) and variables and isinstance(states, dict):
+            filled = {}
+            for name, state in states.items():
+                action = state.get("action") if isinstance(state, dict) else None
+                if isinstance(action, dict) and any(
+                    ref in variables for _, ref in parameter_refs(action)
+                ):
+                    templates[name] = copy.deepcopy(action)
+                    state = {**state, "action": substitute(action, variables)}
+                filled[name] = state
+            data = {**data, "states": filled}
+        spec = handler(data)
+        spec._templates = templates
+        return spec
+
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:
         check_machine(type(self).__name__, self.initial, self.states, self.values, self.variables)
         return self
+
+    def action_of(self, state: str, variables: Mapping[str, object]) -> Any:
+        """The action of ``state`` with its ``"$variable"`` references at ``variables``
+        (SI values, as a running machine holds them)."""
+        template = self._templates.get(state)
+        if template is None:
+            return self.states[state].action
+        return _ACTIONS.validate_python(substitute(template, variables), context=SI_CONTEXT)
 
     def macro_names(self) -> list[tuple[str, str]]:
         """``(state, macro)`` for every state that runs a macro, in file order."""

@@ -1,14 +1,14 @@
 """Macros: reusable, parameterised state machines (``macros/*.yaml``).
 
 Inside a macro's states, a value written as the string ``"$name"`` refers to the
-parameter ``name``. A macro file is validated with every parameter at its default;
+parameter ``name``, or to the variable ``name`` (read when the state runs; see
+:mod:`micropush.spec.machine`). A macro file is validated with every parameter at its default;
 :meth:`MacroSpec.bind` substitutes given values and validates the result.
 """
 
 from __future__ import annotations
 
 import copy
-import re
 from collections.abc import Mapping
 from typing import Annotated, Any, Self
 
@@ -25,13 +25,17 @@ from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError
 
 from micropush.errors import ConfigError, Issue
 from micropush.spec.base import SpecModel
-from micropush.spec.machine import MachineSpec, StateSpec, check_machine
+from micropush.spec.machine import (
+    MachineSpec,
+    StateSpec,
+    check_machine,
+    parameter_refs,
+    substitute,
+)
 from micropush.spec.messages import Path, issues_without_marks
 from micropush.spec.quantities import Scalar
 
 __all__ = ["MacroSpec", "ParameterSpec", "parameter_refs", "substitute"]
-
-_REF = re.compile(r"^\$([A-Za-z_][A-Za-z0-9_]*)$")
 
 
 class ParameterSpec(SpecModel):
@@ -39,32 +43,6 @@ class ParameterSpec(SpecModel):
 
     default: Scalar
     description: str = ""
-
-
-def parameter_refs(data: object, path: Path = ()) -> list[tuple[Path, str]]:
-    """Every ``"$name"`` string in ``data``, as (data path, parameter name)."""
-    if isinstance(data, str):
-        match = _REF.match(data)
-        return [(path, match.group(1))] if match else []
-    if isinstance(data, dict):
-        return [r for k, v in data.items() for r in parameter_refs(v, (*path, k))]
-    if isinstance(data, list):
-        return [r for i, v in enumerate(data) for r in parameter_refs(v, (*path, i))]
-    return []
-
-
-def substitute(data: Any, values: Mapping[str, object]) -> Any:
-    """A deep copy of ``data`` with each ``"$name"`` with a known name replaced."""
-    if isinstance(data, str):
-        match = _REF.match(data)
-        if match and match.group(1) in values:
-            return copy.deepcopy(values[match.group(1)])
-        return data
-    if isinstance(data, dict):
-        return {k: substitute(v, values) for k, v in data.items()}
-    if isinstance(data, list):
-        return [substitute(v, values) for v in data]
-    return data
 
 
 def _as_init_error(err: ErrorDetails) -> InitErrorDetails:
@@ -120,10 +98,11 @@ class MacroSpec(SpecModel):
                 "input": f"${name}",
             }
             for path, name in parameter_refs(template["states"])
-            if name not in params
+            if name not in params and name not in template["variables"]
         ]
+        variables = template["variables"] if isinstance(template["variables"], dict) else {}
         try:
-            spec = handler(substitute(data, defaults))
+            spec = handler(substitute(data, {**variables, **defaults}))
         except ValidationError as e:
             if not unknown:
                 raise

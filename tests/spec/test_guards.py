@@ -244,3 +244,57 @@ def test_a_timeout_needs_an_exit(tmp_path: Path, capsys: pytest.CaptureFixture[s
     path = _file(tmp_path, TIMED.replace("on: {done: failed, timeout: rest}", "on: {done: rest}"))
     (line,) = _validate(path, capsys)
     assert "the state waits for 'timeout' but has no exit for it" in line
+
+
+COMPUTED = """
+initial: tare
+variables:
+  step: "10 um"
+states:
+  tare:
+    action: {kind: tare}
+    on: {done: approach}
+  approach:
+    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
+    on: {contact: grow, distance: failed}
+  grow:
+    action: {kind: set, values: {step: "step * 3"}}
+    on: {done: push}
+  push:
+    action: {kind: move, distance: "$step"}
+    on: {done: succeeded}
+"""
+
+
+def _moved(run: Path, state: str) -> float:
+    ends = [
+        json.loads(x) for x in (run / "events.jsonl").read_text().splitlines() if '"move_end"' in x
+    ]
+    return next(e["value"] for e in ends if e["state"] == state)
+
+
+def test_an_action_reads_a_variable_when_its_state_runs(tmp_path: Path) -> None:
+    experiment = load_experiment(_file(tmp_path, COMPUTED))
+    result = run_experiment(
+        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
+    )
+    assert result.summary.status == "succeeded", result.summary.reason
+    assert _moved(tmp_path / "run", "run.push") == pytest.approx(30e-6, abs=0.1e-6)
+
+
+def test_a_computed_value_out_of_range_aborts_the_run(tmp_path: Path) -> None:
+    path = _file(tmp_path, COMPUTED.replace('"step * 3"', '"-step"'))
+    experiment = load_experiment(path)
+    result = run_experiment(
+        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
+    )
+    assert result.summary.status == "aborted"
+    assert "run.push: its action from the variables: distance" in result.summary.reason
+
+
+def test_a_variable_reference_is_checked_with_the_initial_value(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _file(tmp_path, COMPUTED.replace('step: "10 um"', 'step: "10 uN"'))
+    (line,) = _validate(path, capsys)
+    assert "distance: expected a length" in line
