@@ -137,6 +137,26 @@ def fit_edge(points: ArrayLike, near_angle: float) -> tuple[FloatArray, float, f
     return centre, theta, float(along.max() - along.min())
 
 
+def pose_from_edge(
+    vertices: ArrayLike, prior: ArrayLike, edge: int, point: ArrayLike, angle: float
+) -> FloatArray:
+    """The part's pose (x, y, theta) that puts ``edge`` on a measured straight edge
+    through ``point`` (world, m) at ``angle`` (rad against x), nearest to ``prior``: the
+    angle from the measurement, the position moved from the prior across the edge only
+    (one edge tells nothing of where along it the part lies)."""
+    v = np.asarray(vertices, dtype=float)
+    p = np.asarray(prior, dtype=float)
+    a, b = v[edge], v[(edge + 1) % len(v)]
+    body = math.atan2(b[1] - a[1], b[0] - a[0])
+    theta = angle - body
+    theta = p[2] + (theta - p[2] + math.pi) % (2 * math.pi) - math.pi
+    trial = np.array([p[0], p[1], theta])
+    mid = to_world(0.5 * (a + b), trial)
+    normal = outward_normals(v)[edge] @ rotation(theta).T
+    shift = float((np.asarray(point, dtype=float) - mid) @ normal) * normal
+    return np.array([p[0] + shift[0], p[1] + shift[1], theta])
+
+
 def edge_point(vertices: ArrayLike, pose: ArrayLike, edge: int, offset: float) -> FloatArray:
     """World point on ``edge`` at ``offset`` (m) from its middle, towards its end vertex."""
     v = np.asarray(vertices, dtype=float)

@@ -42,6 +42,7 @@ from micropush.mechanics.geometry import (
     edge_point,
     fit_edge,
     outward_normals,
+    pose_from_edge,
     rotation,
 )
 from micropush.runtime.interrupt import StopRequest
@@ -227,8 +228,12 @@ class Executor:
             "push": self._push,
             "set": self._set,
             "probe": self._probe,
+            "estimate": self._estimate,
         }
         self.edge = EdgeView(math.nan, math.nan, math.nan, math.nan, 0)
+        self.edge_side = ""
+        nominal = workpiece.nominal_pose
+        self.pose = np.array([nominal.x, nominal.y, nominal.theta])
         self.scopes: list[Scope] = []
         self.deadlines: list[float] = []
 
@@ -322,12 +327,11 @@ class Executor:
 
     def _names(self, scope: Scope) -> dict[str, object]:
         """The names an expression of ``scope``'s machine sees, now."""
-        pose = self.estimated_pose() or (math.nan, math.nan, math.nan)
         latest = scope.outcome or Outcome("")
         return {
             **scope.values,
             **scope.variables,
-            "pose": PoseView(*pose),
+            "pose": PoseView(*(float(c) for c in self.pose)),
             "event": EventView(latest.event, latest.t, latest.value),
             "visits": scope.visits[scope.state],
             "edge": self.edge,
@@ -461,9 +465,8 @@ class Executor:
 
     def _probe(self, action: Any) -> Outcome:
         """Touch the edge at each offset, back off, and fit the edge to the touches."""
-        wp = self.workpiece
-        v = wp.shape.vertices()
-        pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
+        v = self.workpiece.shape.vertices()
+        pose = self.pose
         edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
         out_normal = outward_normals(v)[edge] @ rotation(pose[2]).T
         along = rotation(pose[2]) @ (v[(edge + 1) % len(v)] - v[edge])
@@ -491,6 +494,7 @@ class Executor:
             return Outcome("distance", f"the probe touched the edge {len(touches)} time(s)")
         centre, theta, extent = fit_edge(touches, math.atan2(along[1], along[0]))
         self.edge = EdgeView(float(centre[0]), float(centre[1]), theta, extent, len(touches))
+        self.edge_side = action.edge
         self._event(
             Event("probe", self.rig.time, "runtime", theta, self.rig.samples - 1, action.edge),
             x_um=self.edge.x * 1e6,
@@ -500,10 +504,31 @@ class Executor:
         )
         return Outcome("done")
 
+    def _estimate(self, action: Any) -> Outcome:
+        """Update the pose the plan aims by, from the camera or the last probe."""
+        if action.source == "camera":
+            seen = self.estimated_pose()
+            if seen is None:
+                return Outcome("failed", "no camera frame to estimate the pose from")
+            self.pose = np.array(seen)
+        else:
+            if not self.edge.touches:
+                return Outcome("failed", "no probed edge to estimate the pose from")
+            v = self.workpiece.shape.vertices()
+            edge = edge_facing(v, self.pose, EDGE_DIRECTIONS[self.edge_side])
+            point = (self.edge.x, self.edge.y)
+            self.pose = pose_from_edge(v, self.pose, edge, point, self.edge.theta)
+        x, y, theta = (float(c) for c in self.pose)
+        self._event(
+            Event("estimate", self.rig.time, "runtime", theta, self.rig.samples - 1, action.source),
+            x_um=x * 1e6,
+            y_um=y * 1e6,
+        )
+        return Outcome("done")
+
     def _approach_edge(self, action: Any, until: set[str]) -> Outcome:
-        wp = self.workpiece
-        v = wp.shape.vertices()
-        pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
+        v = self.workpiece.shape.vertices()
+        pose = self.pose
         edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
         point = edge_point(v, pose, edge, action.offset)
         normal = outward_normals(v)[edge] @ rotation(pose[2]).T

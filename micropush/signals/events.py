@@ -40,10 +40,12 @@ EVENT_TYPES: tuple[str, ...] = SIGNAL_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES +
 #: target lies outside the travel box (``detail`` which axis and by how much); a write of
 #: the run record failed and motion has stopped (``detail`` why: a full disk); a probe
 #: fitted an edge to its touches (``value`` its angle in rad, with its point, extent and
-#: touches).
+#: touches); the plan's pose estimate was updated (``value`` its angle, ``detail`` from
+#: what).
 RECORD_EVENTS: tuple[str, ...] = (
     "tare",
     "probe",
+    "estimate",
     "noise_warning",
     "move",
     "move_end",

@@ -24,6 +24,7 @@ __all__ = [
     "TERMINALS",
     "ActionSpec",
     "ApproachAction",
+    "EstimateAction",
     "EventName",
     "MoveAction",
     "MoveToAction",
@@ -175,6 +176,18 @@ class ProbeAction(SpecModel):
     max_distance: Annotated[Length, Field(gt=0)] = "150 um"
 
 
+class EstimateAction(SpecModel):
+    """Update the pose the plan aims by (``pose.*`` in expressions; approaches, probes and
+    pushes aim at its edges), from ``source``: ``camera``, the mean of the rig's last
+    camera frames, or ``probe``, the last probed edge (its angle, and the part's
+    position across that edge; along it the estimate keeps what it had). Starts as the
+    workpiece's nominal pose. Outcomes: ``done``, or ``failed`` with nothing to
+    estimate from."""
+
+    kind: Literal["estimate"] = "estimate"
+    source: Literal["camera", "probe"] = "probe"
+
+
 class SetAction(SpecModel):
     """Assign the machine's ``variables``: each value is a quantity (``"50 um"``), a
     number, or an expression (:mod:`micropush.spec.expressions`), evaluated in order, so
@@ -193,6 +206,7 @@ ActionSpec = Annotated[
     | MoveAction
     | PushAction
     | ProbeAction
+    | EstimateAction
     | SetAction,
     Field(discriminator="kind"),
 ]

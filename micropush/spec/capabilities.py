@@ -41,14 +41,18 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "push": ("stage", "force"),
     "set": (),
     "probe": ("stage", "force"),
+    "estimate": (),
 }
 
 
-def actions(experiment: Any, resolve_macro: Callable[[str], Any]) -> list[tuple[Path, str, Any]]:
+def actions(
+    experiment: Any, resolve_macro: Callable[[str], Any]
+) -> list[tuple[Path, str, Any, set[str]]]:
     """Every action of the experiment's composed machine (its macros bound by their
     ``with:`` values): where in the experiment (a data path) it comes from, a name for
-    it, and the action spec."""
-    found: list[tuple[Path, str, Any]] = []
+    it, the action spec (at the variables' initial values) and which of its fields a
+    variable fills in when it runs."""
+    found: list[tuple[Path, str, Any, set[str]]] = []
     run = experiment.run
     if getattr(run, "states", None) is None:
         machine = resolve_macro(run.use).bind(dict(run.with_))
@@ -64,8 +68,11 @@ def required_capabilities(
     """Each capability the experiment needs: where in the experiment (a data path) it is
     first needed, and by what."""
     found: dict[str, tuple[Path, str]] = {}
-    for where, what, action in actions(experiment, resolve_macro):
-        for cap in ACTION_NEEDS.get(action.kind, ()):
+    for where, what, action, _ in actions(experiment, resolve_macro):
+        needs = ACTION_NEEDS.get(action.kind, ())
+        if action.kind == "estimate" and action.source == "camera":
+            needs = ("camera",)
+        for cap in needs:
             found.setdefault(cap, (where, what))
     if experiment.goal is not None:
         found.setdefault("camera", (("goal",), "the goal (judged on the camera's pose estimate)"))
@@ -76,7 +83,7 @@ def _machine(
     machine: Any,
     at: Path,
     resolve_macro: Callable[[str], Any],
-    found: list[tuple[Path, str, Any]],
+    found: list[tuple[Path, str, Any, set[str]]],
     via: str,
     depth: int,
 ) -> None:
@@ -97,15 +104,17 @@ def _machine(
             continue
         kind = state.action.kind
         what = f"{via}: state {name!r} ({kind})" if via else f"state {name!r} ({kind})"
-        found.append((where, what, state.action))
+        computed = getattr(machine, "computed_fields", lambda _: set())(name)
+        found.append((where, what, state.action, computed))
 
 
 def cone_problems(
     experiment: Any, profile: Any, resolve_macro: Callable[[str], Any]
 ) -> list[tuple[Path, str]]:
-    """Each push (``inside_cone``) whose alpha lies outside the friction cone of its
-    edge on the nominal part, with the experiment's tip friction (its ``settings``, else
-    the profile's); none where neither states one."""
+    """Each push (``inside_cone``) whose constant alpha lies outside the friction cone
+    of its edge on the nominal part, with the experiment's tip friction (its
+    ``settings``, else the profile's); none where neither states one. An alpha a variable
+    gives is the macro's to check when it runs."""
     mu = experiment.settings.tip_friction
     if mu is None:
         mu = profile.tip_friction()
@@ -115,8 +124,8 @@ def cone_problems(
     vertices = wp.shape.vertices()
     pose = np.array([wp.nominal_pose.x, wp.nominal_pose.y, wp.nominal_pose.theta])
     out: list[tuple[Path, str]] = []
-    for where, what, action in actions(experiment, resolve_macro):
-        if action.kind != "push" or not action.inside_cone:
+    for where, what, action, computed in actions(experiment, resolve_macro):
+        if action.kind != "push" or not action.inside_cone or "alpha" in computed:
             continue
         edge = edge_facing(vertices, pose, EDGE_DIRECTIONS[action.edge])
         head_on = push_angle(vertices, pose, edge)

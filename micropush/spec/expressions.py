@@ -5,8 +5,9 @@ Names an expression may use:
 
 * a macro's parameters (their bound values) and the machine's ``variables``, in SI
   units (a parameter ``"300 um"`` is 0.0003);
-* ``pose.x``, ``pose.y``, ``pose.theta``: the rig's latest estimate of the part's pose
-  (m, rad; from its camera, or NaN where it has none);
+* ``pose.x``, ``pose.y``, ``pose.theta``: the pose the plan aims by (m, rad): the
+  workpiece's nominal pose until an ``estimate`` action updates it from the camera or
+  the last probe;
 * ``event.type``, ``event.t``, ``event.value``: the outcome that leads out of the state
   (a guard) or the last one (a ``set``);
 * ``visits``: how many times the current state has been entered;
@@ -82,7 +83,7 @@ FUNCTIONS: dict[str, Any] = {
 
 @dataclass(frozen=True)
 class PoseView:
-    """The rig's pose estimate as an expression sees it (m, m, rad)."""
+    """The plan's pose estimate as an expression sees it (m, m, rad)."""
 
     x: float
     y: float

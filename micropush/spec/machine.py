@@ -355,6 +355,11 @@ class MachineSpec(SpecModel):
         check_machine(type(self).__name__, self.initial, self.states, self.values, self.variables)
         return self
 
+    def computed_fields(self, state: str) -> set[str]:
+        """The fields of ``state``'s action that name a variable (filled in when it runs)."""
+        template = self._templates.get(state) or {}
+        return {k for k, v in template.items() if parameter_refs(v)}
+
     def action_of(self, state: str, variables: Mapping[str, object]) -> Any:
         """The action of ``state`` with its ``"$variable"`` references at ``variables``
         (SI values, as a running machine holds them)."""

@@ -1,0 +1,81 @@
+# orient, closed loop (micropush's): estimate the pose from the camera, and while its
+# angle is more than `tolerance` from 0, side-push as orient_paper does by `gain` of the
+# dy the angle calls for, back off, let the camera look again (a few frames at rest)
+# and repeat; at most 8 pushes. Each push is sized and aimed from the latest estimate
+# (position and angle), so a push that turned the part too little or too far, or moved
+# it sideways, is corrected by the next.
+name: orient
+description: >-
+  Turn the part to theta = 0 within a tolerance: estimate the pose from the camera,
+  side-push by the dy the angle calls for, back off, look again.
+parameters:
+  d:
+    default: "200 um"
+    description: the contact offset of the side pushes from the edge's middle
+  alpha:
+    default: "30 deg"
+    description: the pushing angle, mirrored for a part turned the other way
+  tolerance:
+    default: "0.5 deg"
+    description: how close to theta = 0 the probed angle must come
+  gain:
+    default: 1.0
+    description: the share of dy = d sin(theta) each push goes
+  speed:
+    default: "0.2 mm/s"
+    description: the push speed
+variables:
+  offset: "200 um"
+  angle: "0 deg"
+  dy: "1 um"
+initial: look
+states:
+  estimate:
+    max_visits: 9
+    action:
+      kind: estimate
+      source: camera
+    on:
+      done:
+        - when: "abs(pose.theta) <= tolerance"
+          to: succeeded
+        - to: plan
+      failed: failed
+  plan:
+    action:
+      kind: set
+      values:
+        offset: "-d if pose.theta > 0 else d"
+        angle: "-alpha if pose.theta > 0 else alpha"
+        dy: "max(gain * abs(d * sin(pose.theta)), 1 * um)"
+    on:
+      done: push
+  push:
+    max_visits: 8
+    action:
+      kind: push
+      edge: near
+      offset: "$offset"
+      alpha: "$angle"
+      dy: "$dy"
+      speed: "$speed"
+      standoff: "50 um"
+      max_distance: "200 um"
+    on:
+      done: back
+      distance: failed
+  back:
+    action:
+      kind: move
+      distance: "50 um"
+      alpha: "180 deg"
+      speed: "1 mm/s"
+    on:
+      done: look
+  look:
+    max_visits: 9
+    action:
+      kind: wait
+      duration: "200 ms"
+    on:
+      done: estimate
