@@ -104,7 +104,8 @@ def test_every_shipped_experiment_and_macro_graphs(
     machine = spec.machine()
     if machine is None:
         machine = resolve_macro(spec.run.use).bind(dict(spec.run.with_))
-    assert machine.initial in starts
+    first = machine.states[machine.initial]
+    assert (f"{machine.initial}: {first.use}" if first.use else machine.initial) in starts
     for name, state in machine.states.items():
         assert any(lab == name or lab.startswith(f"{name}: ") for lab in labels.values())
         assert len([e for e in edges if e[0].split(": ")[0] == name]) >= len(state.on)
