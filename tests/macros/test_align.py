@@ -1,0 +1,41 @@
+"""The paper's align macro: against a movable hexagonal reference R (side 530 um,
+pushing paper, sec. 4.3), the part ends flat against R's front edge."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from micropush.report import read_truth
+
+APOTHEM = 530e-6 * math.sqrt(3) / 2
+
+
+def test_the_part_ends_flat_against_the_reference(micropush_lab) -> None:  # type: ignore[no-untyped-def]
+    pose = {"x": "0 um", "y": "0 um", "theta": "4 deg"}
+    workpiece = {
+        "shape": {"rectangle": {"width": "500 um", "height": "500 um"}},
+        "thickness": "200 um",
+        "weight": "1.1 uN",
+        "nominal_pose": pose,
+    }
+    reference = {
+        "kind": "part",
+        "name": "reference",
+        "shape": {"regular": {"sides": 6, "side": "530 um"}},
+        "pose": {"x": "0 um", "y": f"{(350e-6 + APOTHEM) * 1e6:.3f} um", "theta": "0 deg"},
+        "weight": "6.3 uN",
+        "friction": {"adhesion": "33 uN"},
+    }
+    scene = {"pose": pose, "pusher_start": ["0 um", "-700 um"], "objects": [reference]}
+    run = micropush_lab.run_macro("align_paper", scene=scene, workpiece=workpiece, seed=1)
+    assert run.status == "succeeded", run.reason
+    ref = read_truth(run.path)["pose_reference"]
+    _, y, theta = run.final_pose_true
+    assert abs(math.degrees(theta - ref[-1, 2])) < 0.3
+    gap = (ref[-1, 1] - APOTHEM) - (y + 250e-6 * math.cos(theta))
+    assert abs(gap) < 3e-6
+    moved = np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1])
+    assert float(moved.max()) < 1e-6
+    assert len(run.events_of("obstacle")) >= 7  # the meeting and three pairs of turns
