@@ -1,0 +1,79 @@
+name: zesch_align
+description: >-
+  The pushing paper's alignment: push the part against a movable hexagonal reference
+  R and turn it flat against R's front edge, from theta0 = 4 deg (|theta0| < 10 deg).
+profile: simulated
+seed: 1
+
+# What the macros may know: a 500 x 500 x 200 um silicon block of 1.1 uN at the origin.
+workpiece:
+  shape:
+    rectangle:
+      width: "500 um"
+      height: "500 um"
+  thickness: "200 um"
+  weight: "1.1 uN"
+  nominal_pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "4 deg"
+
+# Simulation truth, the defaults written out.
+scene:
+  pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "4 deg"
+  supports:
+    model: asperities
+    count: 12
+    concentration: 4.0
+    seed: 7
+  friction:
+    kinetic: 0.35
+    static_ratio: 1.35
+    ageing: 0.14
+    ageing_time: "1 ms"
+    adhesion: "4.9 uN"
+  field:
+    variation: 0.15
+    correlation_length: "40 um"
+    drift_time: "20 s"
+    modes: 8
+    jump_rate: "0.12 Hz"
+    jump_size: 0.5
+    roughness: 0.2
+    roughness_length: "5 um"
+  # The reference R: a hexagon of 530 um side (pushing paper, sec. 4.3), its flat near
+  # edge 100 um beyond the block's far edge.
+  objects:
+    - kind: part
+      name: reference
+      shape:
+        regular:
+          sides: 6
+          side: "530 um"
+      pose:
+        x: "0 um"
+        y: "808.993 um"
+        theta: "0 deg"
+      weight: "6.3 uN"
+      supports:
+        model: asperities
+        count: 12
+        concentration: 4.0
+        seed: 11
+      friction:
+        kinetic: 0.35
+        static_ratio: 1.35
+        ageing: 0.14
+        ageing_time: "1 ms"
+        adhesion: "33 uN"
+  initial_dwell: "30 s"
+  pusher_start: ["0 um", "-600 um"]
+
+limits:
+  force: "20 uN"
+
+run:
+  use: align_paper

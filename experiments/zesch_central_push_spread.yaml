@@ -1,0 +1,56 @@
+name: zesch_central_push_spread
+description: >-
+  Central pushes of 500 um from theta0 near 0 (the pushing paper's Fig. 5b): central
+  pushing is unstable, and the spread of the final angle over seeds is its measure.
+profile: simulated
+seed: 1
+
+# What the macros may know: a 500 x 500 x 200 um silicon block of 1.1 uN at the origin.
+workpiece:
+  shape:
+    rectangle:
+      width: "500 um"
+      height: "500 um"
+  thickness: "200 um"
+  weight: "1.1 uN"
+  nominal_pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "0 deg"
+
+# Simulation truth, the defaults written out.
+scene:
+  pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "0 deg"
+  supports:
+    model: asperities
+    count: 12
+    concentration: 4.0
+    seed: 7
+  friction:
+    kinetic: 0.35
+    static_ratio: 1.35
+    ageing: 0.14
+    ageing_time: "1 ms"
+    adhesion: "4.9 uN"
+  field:
+    variation: 0.15
+    correlation_length: "40 um"
+    drift_time: "20 s"
+    modes: 8
+    jump_rate: "0.12 Hz"
+    jump_size: 0.5
+    roughness: 0.2
+    roughness_length: "5 um"
+  initial_dwell: "30 s"
+  pusher_start: ["0 um", "-600 um"]
+
+limits:
+  force: "20 uN"
+
+run:
+  use: approach_push_retract
+  with:
+    push_distance: "500 um"

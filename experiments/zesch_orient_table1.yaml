@@ -1,0 +1,62 @@
+name: zesch_orient_table1
+description: >-
+  The pushing paper's Table 1 setting: one orienting side push of a part at theta0 =
+  -30 deg (the paper's +30 deg in micropush's frame), d = 0.2 mm, dy = d sin theta0 =
+  0.1 mm, at alpha = 30 deg (the table's rows: 0, 30, 45 deg).
+profile: simulated
+seed: 1
+
+# What the macros may know: a 500 x 500 x 200 um silicon block of 1.1 uN at the origin.
+workpiece:
+  shape:
+    rectangle:
+      width: "500 um"
+      height: "500 um"
+  thickness: "200 um"
+  weight: "1.1 uN"
+  nominal_pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "-30 deg"
+
+# Simulation truth, the defaults written out.
+scene:
+  pose:
+    x: "0 um"
+    y: "0 um"
+    theta: "-30 deg"
+  supports:
+    model: asperities
+    count: 12
+    concentration: 4.0
+    seed: 7
+  friction:
+    kinetic: 0.35
+    static_ratio: 1.35
+    ageing: 0.14
+    ageing_time: "1 ms"
+    adhesion: "4.9 uN"
+  field:
+    variation: 0.15
+    correlation_length: "40 um"
+    drift_time: "20 s"
+    modes: 8
+    jump_rate: "0.12 Hz"
+    jump_size: 0.5
+    roughness: 0.2
+    roughness_length: "5 um"
+  initial_dwell: "30 s"
+  pusher_start: ["0 um", "-600 um"]
+
+# The paper bounds the tip friction by 0.5-2.5 from these pushes: 0.8 keeps every
+# alpha of the table inside the contact's friction cone.
+settings:
+  tip_friction: 0.8
+
+limits:
+  force: "20 uN"
+
+run:
+  use: orient_paper
+  with:
+    alpha: "30 deg"
