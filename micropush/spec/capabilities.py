@@ -104,7 +104,7 @@ def _machine(
             continue
         kind = state.action.kind
         what = f"{via}: state {name!r} ({kind})" if via else f"state {name!r} ({kind})"
-        computed = getattr(machine, "computed_fields", lambda _: set())(name)
+        computed = machine.computed_fields(name)
         found.append((where, what, state.action, computed))
 
 

@@ -12,14 +12,7 @@ from micropush.report import read_truth
 APOTHEM = 530e-6 * math.sqrt(3) / 2
 
 
-def test_the_part_ends_flat_against_the_reference(micropush_lab) -> None:  # type: ignore[no-untyped-def]
-    pose = {"x": "0 um", "y": "0 um", "theta": "4 deg"}
-    workpiece = {
-        "shape": {"rectangle": {"width": "500 um", "height": "500 um"}},
-        "thickness": "200 um",
-        "weight": "1.1 uN",
-        "nominal_pose": pose,
-    }
+def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
     reference = {
         "kind": "part",
         "name": "reference",
@@ -28,8 +21,7 @@ def test_the_part_ends_flat_against_the_reference(micropush_lab) -> None:  # typ
         "weight": "6.3 uN",
         "friction": {"adhesion": "33 uN"},
     }
-    scene = {"pose": pose, "pusher_start": ["0 um", "-700 um"], "objects": [reference]}
-    run = micropush_lab.run_macro("align_paper", scene=scene, workpiece=workpiece, seed=1)
+    run = micropush_lab.run_macro("align_paper", seed=1, **part_at(4.0, objects=[reference]))
     assert run.status == "succeeded", run.reason
     ref = read_truth(run.path)["pose_reference"]
     _, y, theta = run.final_pose_true

@@ -10,27 +10,15 @@ import math
 import pytest
 
 
-def _start(theta_deg: float) -> dict[str, object]:
-    pose = {"x": "0 um", "y": "0 um", "theta": f"{theta_deg} deg"}
-    workpiece = {
-        "shape": {"rectangle": {"width": "500 um", "height": "500 um"}},
-        "thickness": "200 um",
-        "weight": "1.1 uN",
-        "nominal_pose": pose,
-    }
-    scene = {"pose": pose, "pusher_start": ["0 um", "-700 um"]}
-    return {"workpiece": workpiece, "scene": scene, "settings": {"tip_friction": 0.8}}
-
-
 def _final_deg(run) -> float:  # type: ignore[no-untyped-def]
     return math.degrees(run.final_pose_true[2])
 
 
-def test_a_larger_alpha_turns_the_part_further_towards_zero(micropush_lab) -> None:  # type: ignore[no-untyped-def]
+def test_a_larger_alpha_turns_the_part_further_towards_zero(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
     finals = []
     for alpha in (0, 30, 45):
         run = micropush_lab.run_macro(
-            "orient_paper", with_={"alpha": f"{alpha} deg"}, **_start(-30.0)
+            "orient_paper", with_={"alpha": f"{alpha} deg"}, **part_at(-30.0, tip_friction=0.8)
         )
         assert run.status == "succeeded", run.reason
         assert len(run.events_of("probe")) == 1  # open loop: it looks once
@@ -38,15 +26,15 @@ def test_a_larger_alpha_turns_the_part_further_towards_zero(micropush_lab) -> No
     assert -30.0 < finals[0] < finals[1] < finals[2] < 0.0
 
 
-def test_the_mirror_image_turns_the_other_way(micropush_lab) -> None:  # type: ignore[no-untyped-def]
-    run = micropush_lab.run_macro("orient_paper", **_start(30.0))
+def test_the_mirror_image_turns_the_other_way(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
+    run = micropush_lab.run_macro("orient_paper", **part_at(30.0, tip_friction=0.8))
     assert run.status == "succeeded", run.reason
     assert 0.0 < _final_deg(run) < 30.0
 
 
 @pytest.mark.parametrize("theta0", [-30.0, 12.0])
-def test_the_closed_loop_reaches_its_tolerance(micropush_lab, theta0: float) -> None:  # type: ignore[no-untyped-def]
-    run = micropush_lab.run_macro("orient", **_start(theta0))
+def test_the_closed_loop_reaches_its_tolerance(micropush_lab, part_at, theta0: float) -> None:  # type: ignore[no-untyped-def]
+    run = micropush_lab.run_macro("orient", **part_at(theta0, tip_friction=0.8))
     assert run.status == "succeeded", run.reason
     assert abs(_final_deg(run)) < 1.0
     estimates = run.events_of("estimate")

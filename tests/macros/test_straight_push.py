@@ -7,17 +7,6 @@ import math
 import pytest
 
 
-def _start(theta_deg: float) -> dict[str, object]:
-    pose = {"x": "0 um", "y": "0 um", "theta": f"{theta_deg} deg"}
-    workpiece = {
-        "shape": {"rectangle": {"width": "500 um", "height": "500 um"}},
-        "thickness": "200 um",
-        "weight": "1.1 uN",
-        "nominal_pose": pose,
-    }
-    return {"workpiece": workpiece, "scene": {"pose": pose, "pusher_start": ["0 um", "-700 um"]}}
-
-
 @pytest.mark.parametrize(
     ("macro", "theta0", "um", "deg"),
     [
@@ -26,9 +15,9 @@ def _start(theta_deg: float) -> dict[str, object]:
     ],
 )
 def test_it_reaches_the_goal(
-    micropush_lab, macro: str, theta0: float, um: float, deg: float
+    micropush_lab, part_at, macro: str, theta0: float, um: float, deg: float
 ) -> None:  # type: ignore[no-untyped-def]
-    run = micropush_lab.run_macro(macro, with_={"goal_y": "400 um"}, seed=3, **_start(theta0))
+    run = micropush_lab.run_macro(macro, with_={"goal_y": "400 um"}, seed=3, **part_at(theta0))
     assert run.status == "succeeded", run.reason
     _, y, theta = run.final_pose_true
     assert abs(y - 400e-6) <= um * 1e-6
@@ -38,9 +27,9 @@ def test_it_reaches_the_goal(
     assert sources == ({"probe"} if macro.endswith("_paper") else {"camera"})
 
 
-def test_a_part_it_cannot_reach_fails_it(micropush_lab) -> None:  # type: ignore[no-untyped-def]
+def test_a_part_it_cannot_reach_fails_it(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
     """A part 2 mm off to the side: the first probe finds nothing."""
-    start = _start(0.0)
+    start = part_at(0.0)
     start["scene"] = {
         "pose": {"x": "2 mm", "y": "0 um", "theta": "0 deg"},
         "pusher_start": ["0 um", "-700 um"],

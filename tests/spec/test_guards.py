@@ -27,7 +27,17 @@ def _file(tmp_path: Path, run: str, name: str = "e.yaml") -> Path:
     return path
 
 
-STEPS = """
+#: The first two states of every machine here: tare, then touch the near edge.
+TOUCH = """  tare:
+    action: {kind: tare}
+    on: {done: approach}
+  approach:
+    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
+    on: {contact: NEXT, distance: failed}
+"""
+
+STEPS = (
+    """
 initial: tare
 variables:
   pushed: "0 um"
@@ -35,13 +45,9 @@ values:
   step: "20 um"
   goal: "60 um"
 states:
-  tare:
-    action: {kind: tare}
-    on: {done: approach}
-  approach:
-    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
-    on: {contact: push, distance: failed}
-  push:
+"""
+    + TOUCH.replace("NEXT", "push")
+    + """  push:
     max_visits: 10
     action: {kind: move, distance: "20 um"}
     on: {done: count}
@@ -55,6 +61,7 @@ states:
           to: push
         - to: succeeded
 """
+)
 
 
 def _validate(path: Path, capsys: pytest.CaptureFixture[str]) -> list[str]:
@@ -175,16 +182,13 @@ def test_expressions_are_bounded() -> None:
         evaluate("9 ** 9 ** 9", {})
 
 
-TIMED = """
+TIMED = (
+    """
 initial: tare
 states:
-  tare:
-    action: {kind: tare}
-    on: {done: approach}
-  approach:
-    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
-    on: {contact: push, distance: failed}
-  push:
+"""
+    + TOUCH.replace("NEXT", "push")
+    + """  push:
     timeout: "50 ms"
     action: {kind: move, distance: "300 um"}
     on: {done: failed, timeout: rest}
@@ -193,6 +197,7 @@ states:
     action: {kind: wait, duration: "1 s"}
     on: {done: failed, timeout: succeeded}
 """
+)
 
 
 def _transitions(run: Path) -> list[dict[str, object]]:
@@ -246,24 +251,22 @@ def test_a_timeout_needs_an_exit(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert "the state waits for 'timeout' but has no exit for it" in line
 
 
-COMPUTED = """
+COMPUTED = (
+    """
 initial: tare
 variables:
   step: "10 um"
 states:
-  tare:
-    action: {kind: tare}
-    on: {done: approach}
-  approach:
-    action: {kind: approach, edge: near, standoff: "50 um", max_distance: "200 um"}
-    on: {contact: grow, distance: failed}
-  grow:
+"""
+    + TOUCH.replace("NEXT", "grow")
+    + """  grow:
     action: {kind: set, values: {step: "step * 3"}}
     on: {done: push}
   push:
     action: {kind: move, distance: "$step"}
     on: {done: succeeded}
 """
+)
 
 
 def _moved(run: Path, state: str) -> float:
