@@ -534,8 +534,9 @@ def _detect(args: argparse.Namespace) -> int:
 
 
 def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["forces"], help="which paper result")
-    parser.add_argument("--seeds", type=int, default=10, help="number of seeded pushes")
+    parser.add_argument("what", choices=["forces", "zesch"], help="which paper result")
+    parser.add_argument("--seeds", type=int, default=10, help="forces: number of seeded pushes")
+    parser.add_argument("--runs", type=int, default=50, help="zesch: seeded runs per figure")
     parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
     )
@@ -543,11 +544,82 @@ def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _reproduce(args: argparse.Namespace) -> int:
     """Reproduce a paper result on the simulated profile and print its figures."""
+    if args.what == "zesch":
+        return _reproduce_zesch(args)
     from micropush.bench.pushes import reproduce_forces
 
     if args.seeds < 1:
         raise ConfigError(Issue("command line", 0, 0, "--seeds", "expected at least 1 seed"))
     return _print_figures(reproduce_forces(seeds=args.seeds), args.json)
+
+
+def _reproduce_zesch(args: argparse.Namespace) -> int:
+    from micropush.bench.zesch import PAPER, reproduce_zesch
+
+    if args.runs < 2:
+        raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 2 runs"))
+    r = reproduce_zesch(runs=args.runs, progress=lambda s: print(f"running: {s}", file=sys.stderr))
+    rows: list[tuple[str, str, str, str]] = []
+    for p, m in zip(
+        r["orient_table1"]["paper_algorithm"], r["orient_table1"]["micropush"], strict=True
+    ):
+        rows.append(
+            (
+                f"Table 1, alpha {p['alpha_deg']:g} deg: final theta (deg)",
+                "larger alpha, nearer 0",
+                f"{p['theta_f_mean_deg']:.2f} +- {p['theta_f_sd_deg']:.2f}",
+                f"{m['theta_f_mean_deg']:.2f} +- {m['theta_f_sd_deg']:.2f}",
+            )
+        )
+    rows.append(
+        (
+            "central push 500 um: sd of theta (deg)",
+            str(PAPER["central_spread_deg"]),
+            f"{r['central_push_spread_deg']:.2f}",
+            "-",
+        )
+    )
+    sp, sm = r["straight_push"]["paper_algorithm"], r["straight_push"]["micropush"]
+    ps = PAPER["straight_push"]
+    rows += [
+        (
+            "straight push: success",
+            f"about {ps['success_rate']:.0%}",
+            f"{sp['success_rate']:.0%}",
+            f"{sm['success_rate']:.0%}",
+        ),
+        (
+            "straight push: y error p95 (um)",
+            f"{ps['error_um']:g}",
+            f"{sp['error_um_p95']:.1f}",
+            f"{sm['error_um_p95']:.1f}",
+        ),
+        (
+            "straight push: theta error p95 (deg)",
+            f"{ps['error_deg']:g}",
+            f"{sp['error_deg_p95']:.2f}",
+            f"{sm['error_deg_p95']:.2f}",
+        ),
+    ]
+    ap, pa = r["align"]["paper_algorithm"], PAPER["align"]
+    rows += [
+        ("align: spread of the edge (um)", f"{pa['spread_um']:g}", f"{ap['spread_um']:.2f}", "-"),
+        ("align: spread of theta (deg)", f"{pa['spread_deg']:g}", f"{ap['spread_deg']:.3f}", "-"),
+        (
+            "align: reference displaced, max (um)",
+            "-",
+            f"{ap['reference_displacement_um_max']:.1f}",
+            "-",
+        ),
+    ]
+    width = max(len(row[0]) for row in rows)
+    print(f"{'figure':<{width}}  {'paper':>22}  {'paper algorithm':>16}  {'micropush':>16}")
+    for name, paper, alg, own in rows:
+        print(f"{name:<{width}}  {paper:>22}  {alg:>16}  {own:>16}")
+    print(f"runs over the force limit, of all the above: {r['runs_over_force_limit']}")
+    if args.json:
+        print(json.dumps(_finite(r)))
+    return EXIT_OK
 
 
 # ---------------------------------------------------------------- plot
