@@ -38,7 +38,9 @@ def _errors(model: type[SpecModel], data: Any) -> list[tuple[tuple[Any, ...], st
 
 
 def test_all_is_complete() -> None:
-    public = {n for n in dir(spec_pkg) if not n.startswith("_")}
+    # an installed micropush is a pytest plugin's distribution, whose modules pytest
+    # rewrites, adding its own helpers ("@py_builtins"): names no code can spell
+    public = {n for n in dir(spec_pkg) if n.isidentifier() and not n.startswith("_")}
     modules = {
         "actions",
         "base",
