@@ -603,6 +603,7 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
     ]
     ap, pa = r["align"]["paper_algorithm"], PAPER["align"]
     rows += [
+        ("align: succeeded", "-", f"{ap['succeeded']} of {ap['runs']}", "-"),
         ("align: spread of the edge (um)", f"{pa['spread_um']:g}", f"{ap['spread_um']:.2f}", "-"),
         ("align: spread of theta (deg)", f"{pa['spread_deg']:g}", f"{ap['spread_deg']:.3f}", "-"),
         (

@@ -13,9 +13,10 @@ from the run's seed. Errors are measured against simulation truth:
 * straight push from theta0 uniform in (-25, 25) deg to y = 0.5 mm and theta = 0: the
   success ratio (ended ``succeeded`` within 7 um along y and 2 deg, the paper's
   accuracy) and the 95th percentiles of the final errors along y (um) and in angle;
-* alignment against the hexagonal reference from theta0 uniform in (-10, 10) deg: the
-  spread (standard deviation over runs) of the part's far edge along y and of its angle
-  relative to the reference, and the reference's largest displacement;
+* alignment against the hexagonal reference from theta0 uniform in (-10, 10) deg: how
+  many runs ended ``succeeded``, the spread (standard deviation over those) of the
+  part's far edge along y and of its angle relative to the reference, and the
+  reference's largest displacement in any run;
 * the runs whose measured force passed the limit.
 """
 
@@ -145,19 +146,27 @@ def _straight(runs: int, macro: str, counter: list[int]) -> dict[str, float]:
 
 
 def _align(runs: int, macro: str, counter: list[int]) -> dict[str, float]:
+    """The spread over the runs that ended ``succeeded`` (NaN with fewer than two), the
+    reference's displacement over all of them."""
     base = _experiment("zesch_align")
     edge, angle, moved = [], [], []
     for seed in range(runs):
         r = _run(_with_macro(_posed(base, _start(seed, 10.0)), macro), seed)
         counter[0] += r["over_limit"]
         ref = r["reference"]
+        moved.append(float(np.max(np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1]))) * 1e6)
+        if r["status"] != "succeeded":
+            continue
         _, y, theta = r["pose"]
         edge.append((y + HALF * math.cos(theta) - (ref[-1, 1] - APOTHEM)) * 1e6)
         angle.append(math.degrees(theta - ref[-1, 2]))
-        moved.append(float(np.max(np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1]))) * 1e6)
-    sd = (lambda v: float(np.std(v, ddof=1))) if runs > 1 else (lambda v: 0.0)
+
+    def sd(values: list[float]) -> float:
+        return float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
+
     return {
         "runs": runs,
+        "succeeded": len(edge),
         "spread_um": sd(edge),
         "spread_deg": sd(angle),
         "reference_displacement_um_max": float(np.max(moved)),

@@ -18,7 +18,9 @@ def test_a_short_reproduction_prints_every_figure(capsys: pytest.CaptureFixture[
         assert s["runs"] == 2 and 0.0 <= s["success_rate"] <= 1.0
         assert s["error_um_p95"] >= 0.0 and s["error_deg_p95"] >= 0.0
     a = r["align"]["paper_algorithm"]
-    assert a["runs"] == 2 and a["spread_um"] >= 0.0 and a["reference_displacement_um_max"] >= 0.0
+    assert a["runs"] == 2 and 0 <= a["succeeded"] <= 2
+    assert a["reference_displacement_um_max"] >= 0.0
+    assert a["spread_um"] is None or a["spread_um"] >= 0.0
     table = r["orient_table1"]["paper_algorithm"]
     assert [row["alpha_deg"] for row in table] == [0.0, 30.0, 45.0]
     means = [row["theta_f_mean_deg"] for row in table]
