@@ -36,6 +36,15 @@ TOUCH = """  tare:
     on: {contact: NEXT, distance: failed}
 """
 
+
+def _run(path: Path, tmp_path: Path):  # type: ignore[no-untyped-def]
+    """Load and run an experiment file on the simulated profile, into tmp_path/run."""
+    experiment = load_experiment(path)
+    return run_experiment(
+        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
+    )
+
+
 STEPS = (
     """
 initial: tare
@@ -75,10 +84,7 @@ def _line_of(path: Path, needle: str) -> int:
 
 def test_a_guarded_loop_pushes_until_its_variable_reaches_the_goal(tmp_path: Path) -> None:
     path = _file(tmp_path, STEPS)
-    experiment = load_experiment(path)
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(path, tmp_path)
     assert result.summary.status == "succeeded", result.summary.reason
     rows = [
         json.loads(x) for x in (tmp_path / "run" / "transitions.jsonl").read_text().splitlines()
@@ -90,10 +96,7 @@ def test_a_guarded_loop_pushes_until_its_variable_reaches_the_goal(tmp_path: Pat
 
 def test_max_visits_ends_a_loop_as_failed(tmp_path: Path) -> None:
     path = _file(tmp_path, STEPS.replace("max_visits: 10", "max_visits: 2"))
-    experiment = load_experiment(path)
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(path, tmp_path)
     assert result.summary.status == "failed"
     assert "entered more than 2 times" in result.summary.reason
 
@@ -206,10 +209,7 @@ def _transitions(run: Path) -> list[dict[str, object]]:
 
 def test_a_state_times_out_and_motion_stops(tmp_path: Path) -> None:
     path = _file(tmp_path, TIMED)
-    experiment = load_experiment(path)
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(path, tmp_path)
     assert result.summary.status == "succeeded", result.summary.reason
     rows = _transitions(tmp_path / "run")
     entered = next(r["t"] for r in rows if r["to"] == "push")
@@ -233,10 +233,7 @@ states:
     timeout: "0.5 s"
     on: {succeeded: failed, failed: failed, timeout: succeeded}
 """
-    experiment = load_experiment(_file(tmp_path, run))
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(_file(tmp_path, run), tmp_path)
     assert result.summary.status == "succeeded", result.summary.reason
     rows = _transitions(tmp_path / "run")
     inner = [r for r in rows if r["machine"] != "run"]
@@ -277,20 +274,14 @@ def _moved(run: Path, state: str) -> float:
 
 
 def test_an_action_reads_a_variable_when_its_state_runs(tmp_path: Path) -> None:
-    experiment = load_experiment(_file(tmp_path, COMPUTED))
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(_file(tmp_path, COMPUTED), tmp_path)
     assert result.summary.status == "succeeded", result.summary.reason
     assert _moved(tmp_path / "run", "run.push") == pytest.approx(30e-6, abs=0.1e-6)
 
 
 def test_a_computed_value_out_of_range_aborts_the_run(tmp_path: Path) -> None:
     path = _file(tmp_path, COMPUTED.replace('"step * 3"', '"-step"'))
-    experiment = load_experiment(path)
-    result = run_experiment(
-        experiment, resolve_profile("simulated"), resolve_macro, out_dir=tmp_path / "run"
-    )
+    result = _run(path, tmp_path)
     assert result.summary.status == "aborted"
     assert "run.push: its action from the variables: distance" in result.summary.reason
 
