@@ -25,7 +25,6 @@ import math
 from collections import Counter, deque
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Any, Protocol
 
 import numpy as np
@@ -466,20 +465,11 @@ class Executor:
     def _probe(self, action: Any) -> Outcome:
         """Touch the edge at each offset, back off, and fit the edge to the touches."""
         v = self.workpiece.shape.vertices()
-        pose = self.pose
-        edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
-        out_normal = outward_normals(v)[edge] @ rotation(pose[2]).T
-        along = rotation(pose[2]) @ (v[(edge + 1) % len(v)] - v[edge])
+        edge, out_normal = self._edge(action.edge)
+        along = rotation(self.pose[2]) @ (v[(edge + 1) % len(v)] - v[edge])
         touches: list[np.ndarray] = []
         for offset in action.offsets:
-            spot = SimpleNamespace(
-                edge=action.edge,
-                offset=offset,
-                standoff=action.standoff,
-                speed=action.speed,
-                max_distance=action.max_distance,
-            )
-            out = self._approach_edge(spot, {"contact"})
+            out = self._approach_edge(action, {"contact"}, offset)
             if out.event not in ("contact", "distance"):
                 return out
             here = np.array(self.rig.stage.position())
@@ -515,7 +505,7 @@ class Executor:
             if not self.edge.touches:
                 return Outcome("failed", "no probed edge to estimate the pose from")
             v = self.workpiece.shape.vertices()
-            edge = edge_facing(v, self.pose, EDGE_DIRECTIONS[self.edge_side])
+            edge, _ = self._edge(self.edge_side)
             point = (self.edge.x, self.edge.y)
             self.pose = pose_from_edge(v, self.pose, edge, point, self.edge.theta)
         x, y, theta = (float(c) for c in self.pose)
@@ -526,12 +516,20 @@ class Executor:
         )
         return Outcome("done")
 
-    def _approach_edge(self, action: Any, until: set[str]) -> Outcome:
+    def _edge(self, side: str) -> tuple[int, np.ndarray]:
+        """The part's edge on ``side`` as the plan's pose estimate has it: its index and
+        its outward normal in the world."""
         v = self.workpiece.shape.vertices()
-        pose = self.pose
-        edge = edge_facing(v, pose, EDGE_DIRECTIONS[action.edge])
-        point = edge_point(v, pose, edge, action.offset)
-        normal = outward_normals(v)[edge] @ rotation(pose[2]).T
+        edge = edge_facing(v, self.pose, EDGE_DIRECTIONS[side])
+        return edge, outward_normals(v)[edge] @ rotation(self.pose[2]).T
+
+    def _approach_edge(self, action: Any, until: set[str], offset: float | None = None) -> Outcome:
+        """Go to ``standoff`` before the edge point at ``offset`` (the action's own if
+        None), tare, and advance by at most ``max_distance`` until an ``until`` event."""
+        v = self.workpiece.shape.vertices()
+        edge, normal = self._edge(action.edge)
+        at = action.offset if offset is None else offset
+        point = edge_point(v, self.pose, edge, at)
         start = point + action.standoff * normal
         self._tare_for(self.policy.approach_tare)
         speed = max(action.speed, self.policy.positioning_speed)
