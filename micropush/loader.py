@@ -488,6 +488,16 @@ class _Resolver:
                     for k in unknown
                 ]
             )
+        missing = spec.missing(values)
+        if missing:
+            where = (*at, "with") if (*at, "with") in doc.marks else (*at, "use")
+            raise ConfigError(
+                doc.issue(
+                    where,
+                    f"macro {name!r} needs with: {', '.join(missing)} (no default)",
+                    key=where[-1] == "with",
+                )
+            )
         data, origins = spec.bind_data(values)
         try:
             bound = MachineSpec.model_validate(data)

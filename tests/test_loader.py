@@ -196,6 +196,54 @@ def test_bad_default_is_located_at_the_default(tmp_path: Path) -> None:
     assert (issue.line, issue.column, issue.field) == (3, 16, "parameters.d.default")
 
 
+REQUIRED = (
+    "name: m\nparameters:\n  d: {example: 20 um, description: how far}\ninitial: a\n"
+    "states:\n  a: {action: {kind: move, distance: $d}, on: {done: succeeded}}\n"
+)
+
+
+def test_a_parameter_without_default_is_checked_with_its_example(tmp_path: Path) -> None:
+    write(tmp_path, "m.yaml", REQUIRED)
+    macro = load_macro(tmp_path / "m.yaml")
+    assert macro.parameters["d"].required
+    action = macro.machine().states["a"].action
+    assert isinstance(action, MoveAction) and action.distance == pytest.approx(20e-6)
+    bad = write(tmp_path, "b.yaml", REQUIRED.replace("20 um", "2 s"))
+    with pytest.raises(ConfigError, match=r"states\.a\.action\.distance"):
+        load_macro(bad)
+
+
+def test_a_parameter_needs_a_default_or_an_example_not_both(tmp_path: Path) -> None:
+    neither = write(tmp_path, "n.yaml", REQUIRED.replace("example: 20 um, ", ""))
+    with pytest.raises(ConfigError) as e:
+        load_macro(neither)
+    [issue] = e.value.issues
+    assert (issue.line, issue.field) == (3, "parameters.d")
+    assert "needs a default, or" in issue.message
+    both = write(tmp_path, "b.yaml", REQUIRED.replace("example:", "default: 1 um, example:"))
+    with pytest.raises(ConfigError, match="not both"):
+        load_macro(both)
+
+
+def test_a_missing_with_parameter_is_located_at_the_use(tmp_path: Path) -> None:
+    write(tmp_path, "m.yaml", REQUIRED)
+    bare = write(tmp_path, "e.yaml", f"name: e\n{PART}run:\n  use: m.yaml\n")
+    with pytest.raises(ConfigError) as e:
+        load_experiment(bare)
+    assert issues(e) == [f"{bare}:4:8: run.use: macro 'm.yaml' needs with: d (no default)"]
+    other = write(tmp_path, "f.yaml", f"name: e\n{PART}run:\n  use: m.yaml\n  with: {{e: 1}}\n")
+    with pytest.raises(ConfigError) as e:
+        load_experiment(other)
+    [issue] = e.value.issues
+    assert "unknown parameter" in issue.message
+    given = write(
+        tmp_path, "g.yaml", f'name: e\n{PART}run:\n  use: m.yaml\n  with: {{d: "5 um"}}\n'
+    )
+    assert load_experiment(given).run.use == "m.yaml"
+    with pytest.raises(ConfigError, match="needs with: d"):
+        load_macro(tmp_path / "m.yaml").bind({})
+
+
 def test_resolve_builtin_and_paths(tmp_path: Path) -> None:
     assert resolve_profile("simulated").kind == "simulated"
     macro = resolve_macro("approach_push_retract")

@@ -39,10 +39,44 @@ __all__ = ["MacroSpec", "ParameterSpec", "parameter_refs", "substitute"]
 
 
 class ParameterSpec(SpecModel):
-    """A macro parameter: its default value and what it means."""
+    """A macro parameter: its default value, or an example if it has none, and what it
+    means.
 
-    default: Scalar
+    A parameter without a ``default`` must be given in every ``with:`` that uses the
+    macro; its ``example`` is the value the macro file is checked with at load.
+    """
+
+    default: Scalar | None = None
+    example: Scalar | None = None
     description: str = ""
+
+    @model_validator(mode="after")
+    def _default_or_example(self) -> Self:
+        if self.default is None and self.example is None:
+            raise PydanticCustomError(
+                "parameter",
+                "a parameter needs a default, or, if every use must give it, an example "
+                "(the value the macro is checked with at load)",
+            )
+        if self.default is not None and self.example is not None:
+            raise PydanticCustomError(
+                "parameter",
+                "give a parameter a default or an example, not both (an example is for a "
+                "parameter every use must give)",
+            )
+        return self
+
+    @property
+    def required(self) -> bool:
+        """Whether every use must give the parameter (it has no default)."""
+        return self.default is None
+
+    @property
+    def check_value(self) -> Scalar:
+        """The value the macro is checked with at load: the default, else the example."""
+        value = self.default if self.default is not None else self.example
+        assert value is not None
+        return value
 
 
 def _as_init_error(err: ErrorDetails) -> InitErrorDetails:
@@ -85,7 +119,9 @@ class MacroSpec(SpecModel):
         params = data.get("parameters")
         params = params if isinstance(params, dict) else {}
         defaults = {
-            k: p["default"] for k, p in params.items() if isinstance(p, dict) and "default" in p
+            k: p["default"] if "default" in p else p["example"]
+            for k, p in params.items()
+            if isinstance(p, dict) and ("default" in p or "example" in p)
         }
         unknown: list[InitErrorDetails] = [
             {
@@ -101,13 +137,20 @@ class MacroSpec(SpecModel):
             if name not in params and name not in template["variables"]
         ]
         variables = template["variables"] if isinstance(template["variables"], dict) else {}
+        unvalued = {f"${k}" for k in params if k not in defaults}
         try:
             spec = handler(substitute(data, {**variables, **defaults}))
         except ValidationError as e:
-            if not unknown:
+            if not unknown and not unvalued:
                 raise
-            # "$name" left in place also fails its field; the unknown-name error says it all.
-            others = [_as_init_error(err) for err in e.errors() if err["type"] != "parameter"]
+
+            # "$name" left in place also fails its field; the error about the name says it all.
+            def said(err: ErrorDetails) -> bool:
+                if isinstance(err["input"], str) and err["input"] in unvalued:
+                    return True
+                return bool(unknown) and err["type"] == "parameter" and err["loc"][0] == "states"
+
+            others = [_as_init_error(err) for err in e.errors() if not said(err)]
             errors = [*unknown, *others]
             raise ValidationError.from_exception_data(cls.__name__, errors) from None
         if unknown:
@@ -125,7 +168,7 @@ class MacroSpec(SpecModel):
 
     @model_validator(mode="after")
     def _targets_exist(self) -> Self:
-        defaults = {k: p.default for k, p in self.parameters.items()}
+        defaults = {k: p.check_value for k, p in self.parameters.items()}
         check_machine(
             type(self).__name__,
             self.initial,
@@ -136,13 +179,18 @@ class MacroSpec(SpecModel):
         )
         return self
 
+    def missing(self, values: Mapping[str, object]) -> list[str]:
+        """The parameters without a default that ``values`` does not give."""
+        return [k for k, p in self.parameters.items() if p.required and k not in values]
+
     def bind_data(
         self, values: Mapping[str, object] | None = None
     ) -> tuple[dict[str, Any], dict[Path, str]]:
         """The machine's raw data with ``values`` (defaults for the rest) substituted.
 
         Returns the data and, for each substituted spot, which parameter filled it.
-        Raises :class:`ConfigError` for a value of an undeclared parameter.
+        Raises :class:`ConfigError` for a value of an undeclared parameter, or for a
+        parameter without a default that ``values`` does not give.
         """
         values = dict(values or {})
         unknown = [k for k in values if k not in self.parameters]
@@ -160,7 +208,19 @@ class MacroSpec(SpecModel):
                     for k in unknown
                 ]
             )
-        merged = {k: p.default for k, p in self.parameters.items()} | values
+        missing = self.missing(values)
+        if missing:
+            raise ConfigError(
+                Issue(
+                    f"<macro {self.name}>",
+                    1,
+                    1,
+                    "with",
+                    f"macro {self.name!r} needs with: {', '.join(missing)} (no default)",
+                )
+            )
+        merged = {k: p.default for k, p in self.parameters.items() if p.default is not None}
+        merged |= values
         template = self._template or {
             "initial": self.initial,
             "states": self.model_dump(mode="json", include={"states"})["states"],
@@ -183,8 +243,8 @@ class MacroSpec(SpecModel):
             ) from None
 
     def machine(self) -> MachineSpec:
-        """The machine with every parameter at its default."""
-        defaults = {k: p.default for k, p in self.parameters.items()}
+        """The machine with every parameter at its default (its example if it has none)."""
+        defaults = {k: p.check_value for k, p in self.parameters.items()}
         return MachineSpec(
             initial=self.initial, states=self.states, variables=self.variables, values=defaults
         )
