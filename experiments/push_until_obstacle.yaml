@@ -29,7 +29,7 @@ scene:
     model: asperities
     count: 12
     concentration: 4.0
-    seed: 7
+    seed: 7  # the same support set every run; without a seed each run draws its own
   friction:
     kinetic: 0.35
     static_ratio: 1.35

@@ -18,7 +18,8 @@ workpiece:
     y: "0 um"
     theta: "0 deg"
 
-# Simulation truth, the defaults written out.
+# Simulation truth, the defaults written out; the part's support set is drawn from each
+# run's seed.
 scene:
   pose:
     x: "0 um"
@@ -28,7 +29,6 @@ scene:
     model: asperities
     count: 12
     concentration: 4.0
-    seed: 7
   friction:
     kinetic: 0.35
     static_ratio: 1.35

@@ -62,6 +62,9 @@ LOSS_TRAVEL = 2e-6
 #: A force below this pushes no part of the grid: the tip has lost it, N.
 LOSS_FLOOR = 0.05e-6
 REFERENCE_SIDE = 530e-6  # the reference hexagon of the pushing paper, sec. 4.3
+#: The part's support set in every bench run: one fixed set, so that the runs differ by
+#: the condition and the seed's friction field, start gap and noise.
+FIXED_SUPPORTS_SEED = 7
 
 
 @dataclass(frozen=True)
@@ -302,6 +305,7 @@ def _experiment(cond: Condition, scene: str, seed: int) -> dict[str, Any]:
         "seed": seed,
         "workpiece": {"shape": shape, "weight": _q(weight, "uN", 1e-6)},
         "scene": {
+            "supports": {"seed": FIXED_SUPPORTS_SEED},
             "friction": {"kinetic": kinetic, "adhesion": _q(adhesion, "uN", 1e-6)},
             "objects": objects,
             "pusher_start": [_q(cond.offset, "um", 1e-6), _q(start_y, "um", 1e-6)],
@@ -503,7 +507,7 @@ def free_air_experiment(cond: Condition, seed: int, seconds: float) -> dict[str,
         "name": "bench_free_air",
         "seed": seed,
         "workpiece": {"shape": {"rectangle": {"width": "500 um", "height": "500 um"}}},
-        "scene": {"pusher_start": ["0 um", "-2 mm"]},
+        "scene": {"supports": {"seed": FIXED_SUPPORTS_SEED}, "pusher_start": ["0 um", "-2 mm"]},
         "run": {"initial": "tare", "states": states},
     }
 

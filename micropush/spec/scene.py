@@ -46,15 +46,17 @@ MAX_MODES = 256
 class SupportsSpec(SpecModel):
     """Where the part rests on the substrate and how its load is shared.
 
-    ``asperities``: ``count`` random contact points (``seed``), loaded more near the
-    middle by ``concentration``; ``corners``: the polygon's vertices; ``uniform``:
-    ``count`` points on a grid; ``points``: the explicit list ``points``.
+    ``asperities``: ``count`` random contact points, loaded more near the middle by
+    ``concentration``, drawn from ``seed``, or, without one, from the run's seed (a part
+    rests on other asperities each time it is put down); ``corners``: the polygon's
+    vertices; ``uniform``: ``count`` points on a grid; ``points``: the explicit list
+    ``points``.
     """
 
     model: Literal["asperities", "corners", "uniform", "points"] = "asperities"
     count: Annotated[int, Field(ge=1, le=MAX_SUPPORTS)] = 12
     concentration: Annotated[float, Field(ge=0)] = 4.0
-    seed: int = 7
+    seed: Annotated[int, Field(ge=0)] | None = None
     points: Annotated[list[SupportPointSpec], Field(max_length=MAX_SUPPORTS)] | None = None
 
     @model_validator(mode="after")

@@ -9,10 +9,15 @@ import pytest
 
 
 def _part_at(
-    theta_deg: float, *, objects: list[dict[str, Any]] | None = None, **settings: Any
+    theta_deg: float,
+    *,
+    objects: list[dict[str, Any]] | None = None,
+    supports_seed: int | None = 7,
+    **settings: Any,
 ) -> dict[str, Any]:
     """run_macro keywords: the block at the origin turned by ``theta_deg``, known to the
-    plan at that pose, the pusher 700 um before it, ``objects`` beside it and the
+    plan at that pose, resting on the support set of ``supports_seed`` (None: drawn from
+    the run's seed), the pusher 700 um before it, ``objects`` beside it and the
     experiment ``settings`` given."""
     pose = {"x": "0 um", "y": "0 um", "theta": f"{theta_deg} deg"}
     workpiece = {
@@ -21,7 +26,11 @@ def _part_at(
         "weight": "1.1 uN",
         "nominal_pose": pose,
     }
-    scene: dict[str, Any] = {"pose": pose, "pusher_start": ["0 um", "-700 um"]}
+    scene: dict[str, Any] = {
+        "pose": pose,
+        "supports": {"seed": supports_seed},
+        "pusher_start": ["0 um", "-700 um"],
+    }
     if objects:
         scene["objects"] = objects
     out: dict[str, Any] = {"workpiece": workpiece, "scene": scene}

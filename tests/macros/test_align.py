@@ -19,6 +19,7 @@ def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> Non
         "shape": {"regular": {"sides": 6, "side": "530 um"}},
         "pose": {"x": "0 um", "y": f"{(350e-6 + APOTHEM) * 1e6:.3f} um", "theta": "0 deg"},
         "weight": "6.3 uN",
+        "supports": {"seed": 7},
         "friction": {"adhesion": "33 uN"},
     }
     run = micropush_lab.run_macro("align_paper", seed=1, **part_at(4.0, objects=[reference]))

@@ -201,7 +201,7 @@ class SimulatedRig(RigBase):
         self.dt = 1.0 / self.sample_rate_Hz
         self.guard_site: str = profile.guard.site
         world_seq, sensor_seq, camera_seq = np.random.SeedSequence(seed).spawn(3)
-        self.params = world_params(profile, experiment)
+        self.params = world_params(profile, experiment, seed)
         self.world = PushingWorld(self.params, np.random.default_rng(world_seq))
         self._world_arrays = self.world.state_arrays()
         self._scratch = make_scratch(self.world.n_bodies, len(self.world.sup_i))

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from micropush.mechanics.geometry import FloatArray
 from micropush.mechanics.pushing import (
     BodyParams,
@@ -20,7 +22,16 @@ from micropush.mechanics.pushing import (
 from micropush.mechanics.supports import Supports, make_supports
 
 
-def _supports(spec: Any, vertices: FloatArray) -> Supports:
+def support_seed(spec_seed: int | None, run_seed: int, body: int) -> int:
+    """The seed of body ``body``'s support set: the scene's, else one drawn from the run's
+    seed (its own stream per body, apart from the world's)."""
+    if spec_seed is not None:
+        return spec_seed
+    state = np.random.SeedSequence([run_seed, 0x5B, body]).generate_state(1)
+    return int(state[0])
+
+
+def _supports(spec: Any, vertices: FloatArray, seed: int) -> Supports:
     pts = weights = None
     if spec.points:
         pts = [(p.x, p.y) for p in spec.points]
@@ -30,7 +41,7 @@ def _supports(spec: Any, vertices: FloatArray) -> Supports:
         model=spec.model,
         count=spec.count,
         concentration=spec.concentration,
-        seed=spec.seed,
+        seed=seed,
         points=pts,
         weights=weights,
     )
@@ -47,12 +58,18 @@ def _friction(spec: Any) -> FrictionParams:
 
 
 def _body(
-    shape: Any, supports: Any, weight: float, pose: Any, friction: Any, rest: float
+    shape: Any,
+    supports: Any,
+    weight: float,
+    pose: Any,
+    friction: Any,
+    rest: float,
+    seed: int,
 ) -> BodyParams:
     v = shape.vertices()
     return BodyParams(
         vertices=v,
-        supports=_supports(supports, v),
+        supports=_supports(supports, v, seed),
         weight_N=weight,
         pose=(pose.x, pose.y, pose.theta),
         friction=_friction(friction),
@@ -60,20 +77,25 @@ def _body(
     )
 
 
-def world_params(profile: Any, experiment: Any) -> WorldParams:
-    """Translate a profile and an experiment's scene into :class:`WorldParams`."""
+def world_params(profile: Any, experiment: Any, seed: int) -> WorldParams:
+    """Translate a profile and an experiment's scene into :class:`WorldParams`; ``seed``
+    (the run's) draws the support sets the scene does not fix."""
     scene = experiment.scene
     wp = experiment.workpiece
     rest = scene.initial_dwell
-    bodies = [_body(wp.shape, scene.supports, wp.weight, scene.pose, scene.friction, rest)]
+    first = support_seed(scene.supports.seed, seed, 0)
+    bodies = [_body(wp.shape, scene.supports, wp.weight, scene.pose, scene.friction, rest, first)]
     walls = []
-    for obj in scene.objects:
+    for i, obj in enumerate(scene.objects, start=1):
         if obj.kind == "wall":
             walls.append(
                 WallParams(point=tuple(obj.point), normal=tuple(obj.normal), friction=obj.friction)
             )
         else:
-            bodies.append(_body(obj.shape, obj.supports, obj.weight, obj.pose, obj.friction, rest))
+            at = support_seed(obj.supports.seed, seed, i)
+            bodies.append(
+                _body(obj.shape, obj.supports, obj.weight, obj.pose, obj.friction, rest, at)
+            )
     f = scene.field
     pu = profile.pusher
     return WorldParams(
@@ -103,4 +125,4 @@ def world_params(profile: Any, experiment: Any) -> WorldParams:
     )
 
 
-__all__ = ["world_params"]
+__all__ = ["support_seed", "world_params"]
