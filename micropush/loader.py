@@ -31,6 +31,7 @@ from micropush.hardware.registry import backend, backends, kinds
 from micropush.resources import BuiltinKind, builtin_file, builtin_names
 from micropush.spec.capabilities import (
     cone_problems,
+    press_problems,
     required_capabilities,
     settings_problems,
 )
@@ -594,6 +595,7 @@ def _check_capabilities(
     ]
     issues += [doc.issue(path, text) for path, text in settings_problems(spec, profile)]
     cone = cone_problems(spec, profile, lambda name: macros[name])
+    cone += press_problems(spec, profile, lambda name: macros[name])
     issues += [doc.issue(path, text) for path, text in cone]
     if issues:
         raise ConfigError(_sorted(issues))

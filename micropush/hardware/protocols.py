@@ -151,12 +151,17 @@ class DeviceGuard(Protocol):
         ...
 
     def move_until(
-        self, target_xy: tuple[float, float], speed_m_per_s: float, until: Collection[str]
+        self,
+        target_xy: tuple[float, float],
+        speed_m_per_s: float,
+        until: Collection[str],
+        max_force_N: float | None = None,
     ) -> MoveStatus:
         """Move as :meth:`Stage.move` does, and stop on the first event named in
         ``until``, the force limit or a fault; the status then carries that event. The
         detectors' times follow the move's force rate (stiffness x speed along the
-        sensitive axis), which the rig knows."""
+        sensitive axis), which the rig knows. With ``max_force_N``, the zeroed force
+        reaching it is the move's ``pressed`` event."""
         ...
 
 

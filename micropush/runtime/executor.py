@@ -460,7 +460,7 @@ class Executor:
         x, y = self.rig.stage.position()
         d = action.distance()
         target = (x + d * math.sin(action.alpha), y + d * math.cos(action.alpha))
-        return self.guarded_move(target, action.speed, set(action.until))
+        return self.guarded_move(target, action.speed, set(action.until), action.max_force)
 
     def _probe(self, action: Any) -> Outcome:
         """Touch the edge at each offset, back off, and fit the edge to the touches."""
@@ -549,18 +549,25 @@ class Executor:
         x, y = self.rig.stage.position()
         d = np.array([math.sin(action.alpha), math.cos(action.alpha)])
         target = (x + action.distance * d[0], y + action.distance * d[1])
-        return self.guarded_move(target, action.speed, set(action.until))
+        return self.guarded_move(target, action.speed, set(action.until), action.max_force)
 
     # ---------------------------------------------------------------- primitive
     def guarded_move(
-        self, target: tuple[float, float], speed: float, until: Collection[str]
+        self,
+        target: tuple[float, float],
+        speed: float,
+        until: Collection[str],
+        max_force: float | None = None,
     ) -> Outcome:
         """Move the pusher base to ``target`` (m) at ``speed`` (m/s) until an event.
 
         Returns ``done`` when the target is reached, ``timeout`` when the move outlived
-        the deadline the stage set for it, or the event that ended the move. The force
+        the deadline the stage set for it, or the event that ended the move; with
+        ``max_force`` (N), ``pressed`` when the zeroed force reached it. The force
         limit and faults end every move and abort the run, once motion has stopped.
         """
+        if max_force is not None:
+            until = {*until, "pressed"}
         try:
             self.supervisor.check_target(target)
         except SafetyViolation as exc:
@@ -576,10 +583,10 @@ class Executor:
         rate = force_rate(start, target, speed, self.rig.force.stiffness_N_per_m)
         if self.on_device:
             assert self.rig.guard is not None
-            status = self.rig.guard.move_until(target, speed, until)
+            status = self.rig.guard.move_until(target, speed, until, max_force)
         else:
             assert self.bank is not None
-            self.bank.new_move(rate, speed)
+            self.bank.new_move(rate, speed, max_force)
             status = self.rig.stage.move(target, speed)
         self._event(
             Event(
@@ -587,6 +594,7 @@ class Executor:
             ),
             target_um=[target[0] * 1e6, target[1] * 1e6],
             speed_um_per_s=speed * 1e6,
+            **({} if max_force is None else {"max_force_uN": max_force * 1e6}),
         )
         found: Event | None = None
         safety: Event | None = None

@@ -30,6 +30,7 @@ from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits
 from micropush.spec.capabilities import (
     cone_problems,
+    press_problems,
     required_capabilities,
     settings_problems,
 )
@@ -131,6 +132,7 @@ def check_capabilities(
     ]
     problems = settings_problems(experiment, profile)
     problems += cone_problems(experiment, profile, resolve_macro)
+    problems += press_problems(experiment, profile, resolve_macro)
     issues += [
         Issue(file or f"<experiment {experiment.name}>", 1, 1, dotted(path), text)
         for path, text in problems

@@ -35,6 +35,7 @@ from micropush.signals.detectors import (
     THRESHOLD,
     Detector,
     FaultDetector,
+    PressDetector,
     ThresholdDetector,
     _break_run,
     _cusum_run,
@@ -220,11 +221,12 @@ class DetectorBank:
             "safety", "force_limit", force_limit, rearm=0.9, sample_rate_Hz=sample_rate_Hz
         )
         self.fault = FaultDetector(sample_rate_Hz=sample_rate_Hz, stall=fault_stall)
-        self.detectors: list[Detector] = [*detectors, self.force_limit, self.fault]
+        self.press = PressDetector(sample_rate_Hz=sample_rate_Hz)
+        self.detectors: list[Detector] = [*detectors, self.press, self.force_limit, self.fault]
         n = len(self.detectors)
         self.codes = np.array([d.code for d in self.detectors], dtype=np.int64)
         self.signals = np.array(
-            [SIGNAL_ZEROED] * len(detectors) + [SIGNAL_TARED, SIGNAL_RAW], dtype=np.int64
+            [SIGNAL_ZEROED] * (len(detectors) + 1) + [SIGNAL_TARED, SIGNAL_RAW], dtype=np.int64
         )
         self.params = np.zeros((n, _MAX_PARAMS))
         for j, d in enumerate(self.detectors):
@@ -270,11 +272,16 @@ class DetectorBank:
                 self.zero_params[1] = max(self._band, GATE_K_SIGMA * gate_noise)
             self._adapt()
 
-    def new_move(self, rate: float = 0.0, speed: float = 0.0) -> None:
+    def new_move(
+        self, rate: float = 0.0, speed: float = 0.0, max_force: float | None = None
+    ) -> None:
         """A new move begins at a force rate of ``rate`` (N/s, stiffness times the
         stage's speed along the sensitive axis) and a stage speed of ``speed`` (m/s):
-        detectors forget what depends on the stage's motion, and their times follow."""
+        detectors forget what depends on the stage's motion, and their times follow.
+        With ``max_force`` (N), the zeroed force reaching it is the move's ``pressed``
+        event."""
         self.context = self.context.with_move(rate, speed)
+        self.press.press(max_force)
         for d in self.detectors:
             d.new_move()
         self._adapt()

@@ -951,6 +951,27 @@ class ThresholdDetector(Detector):
         return _threshold_run(x, self._st, *self.params)
 
 
+class PressDetector(ThresholdDetector):
+    """Fires ``pressed`` when the zeroed ``|force|`` reaches the ``max_force`` (N) of the
+    move under way, once per move; a move without one never fires it."""
+
+    NEVER = 1e3
+
+    def __init__(self, sample_rate_Hz: float = 10_000.0) -> None:
+        super().__init__("move", "pressed", self.NEVER, rearm=0.0, sample_rate_Hz=sample_rate_Hz)
+
+    def press(self, max_force_N: float | None) -> None:
+        """The next move's force cap, N (None: none)."""
+        if max_force_N is not None and not (max_force_N > 0 and math.isfinite(max_force_N)):
+            raise ConfigError(Issue("<detector>", 0, 0, "max_force", "must be > 0 N"))
+        self.threshold = self.NEVER if max_force_N is None else float(max_force_N)
+        self.params = (self.threshold, self.rearm)
+
+    def new_move(self) -> None:
+        """Every move may press once."""
+        self._st[0] = 1.0
+
+
 class FaultDetector(Detector):
     """Non-finite samples, a stalled (repeating) or silent sensor for ``stall`` s."""
 
@@ -1004,6 +1025,7 @@ __all__ = [
     "EnvelopeDetector",
     "FaultDetector",
     "LevelDetector",
+    "PressDetector",
     "RatioDetector",
     "ThresholdDetector",
     "detect_all",

@@ -13,6 +13,7 @@ __all__ = [
     "ACTION_OUTCOMES",
     "EVENT_TYPES",
     "MACRO_OUTCOMES",
+    "MOVE_EVENTS",
     "RECORD_EVENTS",
     "SAFETY_EVENTS",
     "SIGNAL_EVENTS",
@@ -21,6 +22,8 @@ __all__ = [
 
 #: Events detectors find in the force signal.
 SIGNAL_EVENTS: tuple[str, ...] = ("contact", "loss_of_object", "obstacle", "break_away")
+#: Events of a move's own guard: ``pressed``, the force reached its ``max_force``.
+MOVE_EVENTS: tuple[str, ...] = ("pressed",)
 #: Events of the safety supervision: they end any move, wherever it runs, and abort the run.
 SAFETY_EVENTS: tuple[str, ...] = ("force_limit", "fault")
 #: How an action ends without an event in the signal: it arrived (``done``), an approach
@@ -29,7 +32,9 @@ ACTION_OUTCOMES: tuple[str, ...] = ("done", "distance", "timeout")
 #: How a nested macro ends, as an event of the state that ran it.
 MACRO_OUTCOMES: tuple[str, ...] = ("succeeded", "failed")
 #: Every event a state machine can react to.
-EVENT_TYPES: tuple[str, ...] = SIGNAL_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES + MACRO_OUTCOMES
+EVENT_TYPES: tuple[str, ...] = (
+    SIGNAL_EVENTS + MOVE_EVENTS + SAFETY_EVENTS + ACTION_OUTCOMES + MACRO_OUTCOMES
+)
 #: Events written to the run record only: a tare took a new zero (``value`` the offset,
 #: ``noise`` its RMS noise); a tare found far more noise than the sensor states; a move
 #: began (``value`` its force rate in N/s, ``detail`` the events it waits for), so that a

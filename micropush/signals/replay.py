@@ -29,7 +29,7 @@ class Mark:
     Attributes:
         sample: the first sample it applies to.
         kind: ``tare`` (``offset`` N, ``noise`` N RMS) or ``move`` (``rate`` N/s,
-            ``speed`` m/s).
+            ``speed`` m/s, ``max_force`` N or None).
     """
 
     sample: int
@@ -38,6 +38,7 @@ class Mark:
     noise: float = 0.0
     rate: float = 0.0
     speed: float = 0.0
+    max_force: float | None = None
 
 
 def marks_from_records(records: Iterable[Mapping[str, Any]]) -> list[Mark]:
@@ -51,7 +52,16 @@ def marks_from_records(records: Iterable[Mapping[str, Any]]) -> list[Mark]:
             )
         elif r.get("type") == "move":
             speed = float(r.get("speed_um_per_s") or 0.0) * 1e-6
-            marks.append(Mark(int(r["sample"]), "move", rate=float(r["value"]), speed=speed))
+            cap = r.get("max_force_uN")
+            marks.append(
+                Mark(
+                    int(r["sample"]),
+                    "move",
+                    rate=float(r["value"]),
+                    speed=speed,
+                    max_force=None if cap is None else float(cap) * 1e-6,
+                )
+            )
     return marks
 
 
@@ -76,5 +86,5 @@ def replay(
             if mark.kind == "tare":
                 bank.tare(mark.offset, mark.noise)
             else:
-                bank.new_move(mark.rate, mark.speed)
+                bank.new_move(mark.rate, mark.speed, mark.max_force)
     return events, zero

@@ -17,7 +17,7 @@ from pydantic_core import PydanticCustomError
 from micropush.signals.events import EVENT_TYPES
 from micropush.spec.base import SpecModel
 from micropush.spec.quantities import Scalar
-from micropush.units import Angle, Length, Time, Velocity
+from micropush.units import Angle, Force, Length, Time, Velocity
 
 __all__ = [
     "EVENTS",
@@ -59,6 +59,7 @@ EventName = Annotated[
 ]
 
 PositiveVelocity = Annotated[Velocity, Field(gt=0)]
+PositiveForce = Annotated[Force, Field(gt=0)]
 Duration = Annotated[Time, Field(ge=0)]
 
 
@@ -103,13 +104,16 @@ class ApproachAction(SpecModel):
 
 
 class MoveAction(SpecModel):
-    """Move ``distance`` (m) along direction ``alpha`` (rad from +y towards +x)."""
+    """Move ``distance`` (m) along direction ``alpha`` (rad from +y towards +x), until
+    one of ``until``, or, with ``max_force`` (N), until the force reaches it (the
+    ``pressed`` event: a press that must not push harder, against a reference say)."""
 
     kind: Literal["move"] = "move"
     distance: Annotated[Length, Field(gt=0)]
     speed: PositiveVelocity = "0.2 mm/s"
     alpha: Angle = "0 deg"
     until: list[EventName] = Field(default_factory=list)
+    max_force: PositiveForce | None = None
 
 
 class PushAction(SpecModel):
@@ -117,7 +121,7 @@ class PushAction(SpecModel):
     approach, as :class:`ApproachAction`), then push along ``alpha`` (rad from +y towards
     +x) by ``travel`` (m of stage travel) or by ``dy`` (m along +y: the travel is
     dy / cos alpha, and the pusher moves dx = dy tan alpha sideways), until one of
-    ``until``.
+    ``until``, or, with ``max_force`` (N), until the force reaches it (``pressed``).
 
     With ``inside_cone`` (the default) an ``alpha`` outside the contact's friction cone
     on the part's nominal edge, -mu_c <= tan(alpha - the edge's head-on angle) <= mu_c
@@ -136,6 +140,7 @@ class PushAction(SpecModel):
     standoff: Annotated[Length, Field(ge=0)] = "50 um"
     max_distance: Annotated[Length, Field(gt=0)] = "200 um"
     until: list[EventName] = Field(default_factory=list)
+    max_force: PositiveForce | None = None
     inside_cone: bool = True
 
     @model_validator(mode="after")

@@ -27,6 +27,7 @@ __all__ = [
     "ACTION_NEEDS",
     "actions",
     "cone_problems",
+    "press_problems",
     "required_capabilities",
     "settings_problems",
 ]
@@ -140,6 +141,29 @@ def cone_problems(
                 f"{what}: alpha {math.degrees(action.alpha):g} deg is outside the friction "
                 f"cone of the {action.edge} edge, {lo:.1f} to {hi:.1f} deg (tip friction "
                 f"{mu:g}); the tip would slide along the edge (inside_cone: false allows it)",
+            )
+        )
+    return out
+
+
+def press_problems(
+    experiment: Any, profile: Any, resolve_macro: Callable[[str], Any]
+) -> list[tuple[Path, str]]:
+    """Each move or push whose constant ``max_force`` is not below the run's force limit
+    (the experiment's ``limits``, else the profile's): the supervisor would abort the run
+    before the press ended."""
+    limits = experiment.limits or profile.limits
+    out: list[tuple[Path, str]] = []
+    for where, what, action, computed in actions(experiment, resolve_macro):
+        cap = getattr(action, "max_force", None)
+        if cap is None or "max_force" in computed or cap < limits.force:
+            continue
+        own = len(where) >= 2 and where[-2] == "states"
+        out.append(
+            (
+                (*where, "action", "max_force") if own else where,
+                f"{what}: max_force {cap * 1e6:g} uN is not below the force limit "
+                f"{limits.force * 1e6:g} uN; the supervisor would abort the run first",
             )
         )
     return out

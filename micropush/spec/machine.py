@@ -221,12 +221,16 @@ def check_machine(
                     except ExpressionError as e:
                         errors.append(_error("expression", e.message, loc, expr))
         awaited = list(getattr(action, "until", None) or ())
+        awaited += ["pressed"] if getattr(action, "max_force", None) is not None else []
         awaited += ["timeout"] if state.timeout is not None else []
         for event in awaited:
             if event not in state.on:
                 text = (
                     f"the state waits for {event!r} but has no exit for it"
                     if event == "timeout"
+                    else "the action's max_force ends it with 'pressed' but the state has no "
+                    "exit for it"
+                    if event == "pressed" and event not in (getattr(action, "until", None) or ())
                     else f"the action waits for {event!r} but the state has no exit for it"
                 )
                 errors.append(_error("unhandled", text, ("states", name, "on"), dict(state.on)))

@@ -66,7 +66,7 @@ def test_bank_gives_each_detectors_own_events_whatever_the_blocks(seed: int) -> 
         assert [e.value for e in own] == [r[2] for r in mine], name
         found += len(own)
     assert found >= 3  # contact, break-away, obstacle at least
-    limit = rows[rows[:, 1] == len(specs)]
+    limit = rows[rows[:, 1] == whole.detectors.index(whole.force_limit)]
     assert len(limit) == 1  # the rise to the obstacle passes the force limit once
     assert f[int(limit[0, 0])] - tare >= 10 * UN > f[int(limit[0, 0]) - 1] - tare
     rng = np.random.default_rng(seed)

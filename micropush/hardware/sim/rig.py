@@ -174,9 +174,13 @@ class SimGuard(_SimDevice):
         self._rig.require_guard().tare(offset_N, noise_N)
 
     def move_until(
-        self, target_xy: tuple[float, float], speed_m_per_s: float, until: Collection[str]
+        self,
+        target_xy: tuple[float, float],
+        speed_m_per_s: float,
+        until: Collection[str],
+        max_force_N: float | None = None,
     ) -> MoveStatus:
-        return self._rig.start_move(target_xy, speed_m_per_s, until)
+        return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
 
 
 class SimulatedRig(RigBase):
@@ -400,8 +404,10 @@ class SimulatedRig(RigBase):
         target_xy: tuple[float, float],
         speed_m_per_s: float,
         until: Collection[str] | None,
+        max_force_N: float | None = None,
     ) -> MoveStatus:
-        """Start a move; with ``until``, one the device guard ends."""
+        """Start a move; with ``until``, one the device guard ends (and ``max_force_N``
+        its force cap, N)."""
         if until is not None and self.guard_site != "device":
             raise HardwareError("this rig guards on the host: use stage.move")
         start = self.xy.setpoint
@@ -409,7 +415,7 @@ class SimulatedRig(RigBase):
         if self._bank is not None:
             stiffness = float(self.profile.pusher.stiffness)
             speed = self.xy.speed_m_per_s
-            self._bank.new_move(force_rate(start, target_xy, speed, stiffness), speed)
+            self._bank.new_move(force_rate(start, target_xy, speed, stiffness), speed, max_force_N)
             self._stops = self._bank.stops(until or ())
         self._ctl[CTL_FIRED_SAMPLE] = -1.0
         self._ctl[CTL_ENDED] = 0.0
