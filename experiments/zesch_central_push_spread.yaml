@@ -18,17 +18,19 @@ workpiece:
     y: "0 um"
     theta: "0 deg"
 
-# Simulation truth, the defaults written out; the part's support set is drawn from each
-# run's seed.
+# Simulation truth: the defaults written out, but for the part's supports.
 scene:
   pose:
     x: "0 um"
     y: "0 um"
     theta: "0 deg"
+  # Many asperities, each run its own set: the spread of the angle after central
+  # pushes (paper Fig. 5b, 2-5 deg) comes from them and the friction field. With 12 it
+  # is 37 deg (seeds 100-119 of zesch_central_push_spread), with 400 loaded evenly 5.2.
   supports:
     model: asperities
-    count: 12
-    concentration: 4.0
+    count: 400
+    concentration: 1.0
   friction:
     kinetic: 0.35
     static_ratio: 1.35

@@ -12,10 +12,10 @@ description: >-
 parameters:
   left:
     default: "-200 um"
-    description: the contact offset of the left orienting pushes
+    description: the contact offset of the left orienting pushes, at most 0.4 of the near edge
   right:
     default: "200 um"
-    description: the contact offset of the right orienting pushes
+    description: the contact offset of the right orienting pushes, at most 0.4 of the near edge
   reach:
     default: "600 um"
     description: how far the first push may go looking for the reference
@@ -27,8 +27,18 @@ parameters:
     description: how many left-and-right pairs of orienting pushes
 variables:
   done_rounds: 0
-initial: meet
+  lo: "-200 um"
+  hi: "200 um"
+initial: size
 states:
+  size:
+    action:
+      kind: set
+      values:
+        lo: "max(left, -0.4 * part.near_edge)"
+        hi: "min(right, 0.4 * part.near_edge)"
+    on:
+      done: meet
   meet:
     action:
       kind: push
@@ -47,7 +57,7 @@ states:
     action:
       kind: push
       edge: near
-      offset: "$left"
+      offset: "$lo"
       travel: "$step"
       until: [obstacle]
     on:
@@ -61,7 +71,7 @@ states:
     action:
       kind: push
       edge: near
-      offset: "$right"
+      offset: "$hi"
       travel: "$step"
       until: [obstacle]
     on:

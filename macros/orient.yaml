@@ -11,7 +11,8 @@ description: >-
 parameters:
   d:
     default: "200 um"
-    description: the contact offset of the side pushes from the edge's middle
+    description: >-
+      the contact offset of the side pushes from the edge's middle, at most 0.4 of the near edge (on a part smaller than 500 um)
   alpha:
     default: "30 deg"
     description: the pushing angle, mirrored for a part turned the other way
@@ -45,9 +46,9 @@ states:
     action:
       kind: set
       values:
-        offset: "-d if pose.theta > 0 else d"
+        offset: "-min(d, 0.4 * part.near_edge) if pose.theta > 0 else min(d, 0.4 * part.near_edge)"
         angle: "-alpha if pose.theta > 0 else alpha"
-        dy: "max(gain * abs(d * sin(pose.theta)), 1 * um)"
+        dy: "max(gain * abs(min(d, 0.4 * part.near_edge) * sin(pose.theta)), 1 * um)"
     on:
       done: push
   push:

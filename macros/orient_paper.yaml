@@ -11,7 +11,8 @@ description: >-
 parameters:
   d:
     default: "200 um"
-    description: the contact offset of the side push from the edge's middle
+    description: >-
+      the contact offset of the side push from the edge's middle, at most 0.4 of the near edge (on a part smaller than 500 um)
   alpha:
     default: "30 deg"
     description: the pushing angle, mirrored for a part turned the other way
@@ -40,9 +41,9 @@ states:
     action:
       kind: set
       values:
-        offset: "-d if edge.theta > 0 else d"
+        offset: "-min(d, 0.4 * part.near_edge) if edge.theta > 0 else min(d, 0.4 * part.near_edge)"
         angle: "-alpha if edge.theta > 0 else alpha"
-        dy: "max(abs(d * sin(edge.theta)), 1 * um)"
+        dy: "max(abs(min(d, 0.4 * part.near_edge) * sin(edge.theta)), 1 * um)"
     on:
       done: push
   push:

@@ -2,8 +2,10 @@
 # goal y with its angle near 0. Each round estimates the pose from the camera at rest;
 # within the tolerances it ends; an angle beyond `reorient` gets a side push as orient
 # makes it (dy = d sin theta); otherwise a central push of the remaining distance, at
-# most `step` and `near` of what remains close to the goal, so it does not overshoot.
-# Three rounds in a row without progress, or a loss of the object, end it failed.
+# most `step` and `near` of what remains close to the goal, so it does not overshoot;
+# within `turn_before` of the goal the angle is brought within its tolerance first, as
+# the side pushes that do it advance the part too. Three rounds in a row without
+# progress, a part pushed past the goal, or a loss of the object end it failed.
 name: straight_push
 description: >-
   Push the part along +y to goal_y with theta near 0: camera estimate, central pushes of
@@ -27,9 +29,15 @@ parameters:
   reorient:
     default: "2 deg"
     description: an angle beyond this gets a side push before the next central push
+  turn_before:
+    default: "40 um"
+    description: >-
+      this close to the goal an angle beyond tolerance_theta is turned out first: a
+      side push advances the part too, and a part past the goal cannot be pulled back
   d:
     default: "200 um"
-    description: the contact offset of the side pushes
+    description: >-
+      the contact offset of the side pushes, at most 0.4 of the near edge (on a part smaller than 500 um)
   alpha:
     default: "30 deg"
     description: the pushing angle of the side pushes, mirrored for theta > 0
@@ -56,9 +64,11 @@ states:
       done:
         - when: "abs(pose.y - goal_y) <= tolerance_y and abs(pose.theta) <= tolerance_theta"
           to: succeeded
-        - when: "stalls >= 3"
+        - when: "stalls >= 3 or pose.y - goal_y > tolerance_y"
           to: failed
         - when: "abs(pose.theta) > reorient or goal_y - pose.y <= tolerance_y"
+          to: side
+        - when: "abs(pose.theta) > tolerance_theta and goal_y - pose.y < turn_before"
           to: side
         - to: central
       failed: failed
@@ -77,9 +87,9 @@ states:
     action:
       kind: set
       values:
-        offset: "-d if pose.theta > 0 else d"
+        offset: "-min(d, 0.4 * part.near_edge) if pose.theta > 0 else min(d, 0.4 * part.near_edge)"
         angle: "-alpha if pose.theta > 0 else alpha"
-        dy: "max(abs(d * sin(pose.theta)), 1 * um)"
+        dy: "max(abs(min(d, 0.4 * part.near_edge) * sin(pose.theta)), 1 * um)"
     on:
       done: push
   push:

@@ -31,7 +31,8 @@ parameters:
     description: an angle beyond this gets a side push before the next central push
   d:
     default: "200 um"
-    description: the contact offset of the side pushes
+    description: >-
+      the contact offset of the side pushes, at most 0.4 of the near edge (on a part smaller than 500 um)
   alpha:
     default: "30 deg"
     description: the pushing angle of the side pushes, mirrored for theta > 0
@@ -78,9 +79,9 @@ states:
     action:
       kind: set
       values:
-        offset: "-d if pose.theta > 0 else d"
+        offset: "-min(d, 0.4 * part.near_edge) if pose.theta > 0 else min(d, 0.4 * part.near_edge)"
         angle: "-alpha if pose.theta > 0 else alpha"
-        dy: "max(abs(d * sin(pose.theta)), 1 * um)"
+        dy: "max(abs(min(d, 0.4 * part.near_edge) * sin(pose.theta)), 1 * um)"
     on:
       done: push
   push:

@@ -538,6 +538,15 @@ def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=10, help="forces: number of seeded pushes")
     parser.add_argument("--runs", type=int, default=50, help="zesch: seeded runs per figure")
     parser.add_argument(
+        "--jobs", type=int, default=1, help="zesch: processes to share the runs among"
+    )
+    parser.add_argument(
+        "--plots",
+        metavar="DIR",
+        default=None,
+        help="zesch: write PNG plots like the paper's Fig. 5, 7, 8 and 9 into DIR",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
     )
 
@@ -558,7 +567,15 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
 
     if args.runs < 2:
         raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 2 runs"))
-    r = reproduce_zesch(runs=args.runs, progress=lambda s: print(f"running: {s}", file=sys.stderr))
+    if args.jobs < 1:
+        raise ConfigError(Issue("command line", 0, 0, "--jobs", "expected at least 1 job"))
+    rep = reproduce_zesch(
+        runs=args.runs,
+        progress=lambda s: print(f"running: {s}", file=sys.stderr),
+        jobs=args.jobs,
+        traces=min(5, args.runs) if args.plots else 0,
+    )
+    r = rep.figures
     rows: list[tuple[str, str, str, str]] = []
     for p, m in zip(
         r["orient_table1"]["paper_algorithm"], r["orient_table1"]["micropush"], strict=True
@@ -601,23 +618,61 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
             f"{sm['error_deg_p95']:.2f}",
         ),
     ]
-    ap, pa = r["align"]["paper_algorithm"], PAPER["align"]
+    ap, am, pa = r["align"]["paper_algorithm"], r["align"]["micropush"], PAPER["align"]
     rows += [
-        ("align: succeeded", "-", f"{ap['succeeded']} of {ap['runs']}", "-"),
-        ("align: spread of the edge (um)", f"{pa['spread_um']:g}", f"{ap['spread_um']:.2f}", "-"),
-        ("align: spread of theta (deg)", f"{pa['spread_deg']:g}", f"{ap['spread_deg']:.3f}", "-"),
+        (
+            "align: succeeded",
+            "-",
+            f"{ap['succeeded']} of {ap['runs']}",
+            f"{am['succeeded']} of {am['runs']}",
+        ),
+        (
+            "align: spread of the edge (um)",
+            f"{pa['spread_um']:g}",
+            f"{ap['spread_um']:.2f}",
+            f"{am['spread_um']:.3f}",
+        ),
+        (
+            "align: spread of theta (deg)",
+            f"{pa['spread_deg']:g}",
+            f"{ap['spread_deg']:.3f}",
+            f"{am['spread_deg']:.4f}",
+        ),
         (
             "align: reference displaced, max (um)",
             "-",
             f"{ap['reference_displacement_um_max']:.1f}",
-            "-",
+            f"{am['reference_displacement_um_max']:.2f}",
         ),
     ]
+    for name, part in r["parts"].items():
+        pp, pm = part["paper_algorithm"], part["micropush"]
+        rows.append(
+            (
+                f"straight push, {name.replace('_', ' ')} um: success",
+                "-",
+                f"{pp['success_rate']:.0%}",
+                f"{pm['success_rate']:.0%}",
+            )
+        )
+        rows.append(
+            (
+                f"straight push, {name.replace('_', ' ')} um: p95 (um, deg)",
+                "-",
+                f"{pp['error_um_p95']:.1f}, {pp['error_deg_p95']:.2f}",
+                f"{pm['error_um_p95']:.1f}, {pm['error_deg_p95']:.2f}",
+            )
+        )
     width = max(len(row[0]) for row in rows)
     print(f"{'figure':<{width}}  {'paper':>22}  {'paper algorithm':>16}  {'micropush':>16}")
     for name, paper, alg, own in rows:
         print(f"{name:<{width}}  {paper:>22}  {alg:>16}  {own:>16}")
     print(f"runs over the force limit, of all the above: {r['runs_over_force_limit']}")
+    if args.plots:
+        from micropush.report.zesch import plot_zesch
+
+        for path in plot_zesch(rep, args.plots):
+            print(f"wrote {path}")
     if args.json:
         print(json.dumps(_finite(r)))
     return EXIT_OK

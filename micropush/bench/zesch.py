@@ -3,8 +3,9 @@ paper's algorithm beside micropush's, over seeds.
 
 Each figure runs a built-in ``zesch_*`` experiment with the macro swapped (the paper's
 algorithm: ``orient_paper``, ``straight_push_paper``, ``align_paper``; micropush's:
-``orient``, ``straight_push``) and, where the paper draws its start, the start drawn
-from the run's seed. Errors are measured against simulation truth:
+``orient``, ``straight_push``, ``align``) and, where the paper draws its start, the
+start drawn from the run's seed; the part's support set is drawn from the run's seed
+too. Errors are measured against simulation truth:
 
 * Table 1: the final angle after one orienting push from theta0 = -30 deg (the paper's
   +30 deg in micropush's frame) for alpha = 0, 30 and 45 deg; the paper's figures are
@@ -17,20 +18,38 @@ from the run's seed. Errors are measured against simulation truth:
   many runs ended ``succeeded``, the spread (standard deviation over those) of the
   part's far edge along y and of its angle relative to the reference, and the
   reference's largest displacement in any run;
+* the same straight push on parts the macros were not written for (:data:`PARTS`: a
+  hexagon and squares of 300 and 1000 um, weight, adhesion and, for a larger part, the
+  force limit in proportion to the area): the success ratio and the error percentiles;
 * the runs whose measured force passed the limit.
+
+Every run is seeded, so the figures do not depend on ``jobs``, the number of processes
+the runs are shared among. With ``traces`` > 0 the first that many runs of each
+figure also return their trajectories (:class:`Trace`), which
+:mod:`micropush.report.zesch` plots like the paper's Fig. 5, 7, 8 and 9.
 """
 
 from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["PAPER", "reproduce_zesch"]
+__all__ = [
+    "PAPER",
+    "Job",
+    "Reproduction",
+    "Run",
+    "Trace",
+    "figure_jobs",
+    "reproduce_zesch",
+    "run_all",
+]
 
 #: The paper's figures (pushing paper, sec. 4 and 5).
 PAPER: dict[str, Any] = {
@@ -42,6 +61,50 @@ ALPHAS_DEG = (0.0, 30.0, 45.0)
 SUCCESS_UM, SUCCESS_DEG = 7.0, 2.0
 APOTHEM = 530e-6 * math.sqrt(3) / 2
 HALF = 250e-6
+#: Trajectories are kept at this rate, Hz.
+TRACE_RATE = 1000.0
+#: Parts beyond the 500 um square: their outline and their area over the square's.
+PARTS: dict[str, tuple[dict[str, Any], float]] = {
+    "hexagon_300": ({"regular": {"sides": 6, "side": "300 um"}}, 1.5 * math.sqrt(3) * 0.36),
+    "square_300": ({"rectangle": {"width": "300 um", "height": "300 um"}}, 0.36),
+    "square_1000": ({"rectangle": {"width": "1000 um", "height": "1000 um"}}, 4.0),
+}
+
+
+@dataclass(frozen=True)
+class Trace:
+    """One run's trajectories at :data:`TRACE_RATE`: time (s), the part's true pose
+    (m, m, rad), the reference's (or None), the force the runtime saw (measured less
+    its zero, N), and the part's outline (object frame, m)."""
+
+    t: np.ndarray
+    pose: np.ndarray
+    reference: np.ndarray | None
+    force: np.ndarray
+    outline: np.ndarray
+    reference_outline: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Run:
+    """What one run gives the figures."""
+
+    status: str
+    pose: np.ndarray
+    reference: np.ndarray | None
+    over_limit: bool
+    trace: Trace | None = None
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a figure: its group (figure, macro, setting), the experiment as YAML
+    data, its seed, and whether to keep its trajectories."""
+
+    group: tuple[Any, ...]
+    data: dict[str, Any]
+    seed: int
+    trace: bool = False
 
 
 def _experiment(name: str) -> dict[str, Any]:
@@ -65,138 +128,240 @@ def _posed(data: dict[str, Any], theta_deg: float) -> dict[str, Any]:
     return out
 
 
-def _run(data: dict[str, Any], seed: int) -> dict[str, Any]:
+def _trace(out: Path, spec: Any) -> Trace:
+    from micropush.report.summary import read_signals, read_truth
+
+    signals, truth = read_signals(out), read_truth(out)
+    step = max(1, round(1.0 / (float(signals["t"][1] - signals["t"][0]) * TRACE_RATE)))
+    pick = slice(None, None, step)
+    ref = truth.get("pose_reference")
+    objects = [o for o in spec.scene.objects if getattr(o, "name", "") == "reference"]
+    return Trace(
+        t=np.asarray(signals["t"][pick], dtype=float),
+        pose=np.asarray(truth["pose_workpiece"][pick], dtype=float),
+        reference=None if ref is None else np.asarray(ref[pick], dtype=float),
+        force=np.asarray((signals["force"] - signals["zero"])[pick], dtype=float),
+        outline=spec.workpiece.shape.vertices(),
+        reference_outline=objects[0].shape.vertices() if objects else None,
+    )
+
+
+def _run(job: Job) -> Run:
     """Run one experiment (as YAML data) and read back what the figures need."""
     from micropush.loader import resolve_macro, resolve_profile
     from micropush.report.summary import read_summary, read_truth
     from micropush.runtime import run_experiment
     from micropush.spec import ExperimentSpec
 
-    spec = ExperimentSpec.model_validate(data)
+    spec = ExperimentSpec.model_validate(job.data)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
-        run_experiment(spec, resolve_profile(spec.profile), resolve_macro, seed=seed, out_dir=out)
+        profile = resolve_profile(spec.profile)
+        run_experiment(spec, profile, resolve_macro, seed=job.seed, out_dir=out)
         summary = read_summary(out)
         truth = read_truth(out)
+        trace = _trace(out, spec) if job.trace else None
     ref = truth.get("pose_reference")
-    return {
-        "status": summary.status,
-        "pose": np.asarray(truth["pose_workpiece"][-1], dtype=float),
-        "reference": None if ref is None else np.asarray(ref, dtype=float),
-        "over_limit": summary.max_force_uN > summary.force_limit_uN
-        or "force limit" in summary.reason,
-    }
+    return Run(
+        status=summary.status,
+        pose=np.asarray(truth["pose_workpiece"][-1], dtype=float),
+        reference=None if ref is None else np.asarray(ref, dtype=float),
+        over_limit=summary.max_force_uN > summary.force_limit_uN or "force limit" in summary.reason,
+        trace=trace,
+    )
 
 
 def _with_macro(data: dict[str, Any], macro: str, **values: str) -> dict[str, Any]:
     return {**data, "run": {"use": macro, "with": {**data["run"].get("with", {}), **values}}}
 
 
-def _orient(runs: int, macro: str, counter: list[int]) -> list[dict[str, float]]:
-    base = _experiment("zesch_orient_table1")
-    rows = []
-    for alpha in ALPHAS_DEG:
-        finals = []
-        for seed in range(runs):
-            r = _run(_with_macro(base, macro, alpha=f"{alpha} deg"), seed)
-            counter[0] += r["over_limit"]
-            finals.append(math.degrees(r["pose"][2]))
-        rows.append(
-            {
-                "alpha_deg": alpha,
-                "theta_f_mean_deg": float(np.mean(finals)),
-                "theta_f_sd_deg": float(np.std(finals, ddof=1)) if runs > 1 else 0.0,
-            }
-        )
-    return rows
+def _part(data: dict[str, Any], name: str) -> dict[str, Any]:
+    """``data`` with the workpiece made the part ``name`` of :data:`PARTS`: its weight and
+    adhesion scaled with its area, and so the force limit for a larger part (a part of
+    four times the area breaks away near 23 uN, past the 500 um square's 20 uN), the
+    pusher as far before its near edge as before the square's."""
+    from micropush.spec import ShapeSpec
 
-
-def _central(runs: int, counter: list[int]) -> float:
-    base = _experiment("zesch_central_push_spread")
-    finals = []
-    for seed in range(runs):
-        r = _run(base, seed)
-        counter[0] += r["over_limit"]
-        finals.append(math.degrees(r["pose"][2]))
-    return float(np.std(finals, ddof=1)) if runs > 1 else 0.0
+    shape, area = PARTS[name]
+    vertices = ShapeSpec.model_validate(shape).vertices()
+    friction = data["scene"].get("friction", {})
+    out = dict(data)
+    out["workpiece"] = {**data["workpiece"], "shape": shape, "weight": f"{1.1 * area} uN"}
+    start = data["scene"]["pusher_start"]
+    below = -HALF - float(vertices[:, 1].min())
+    out["scene"] = {
+        **data["scene"],
+        "friction": {**friction, "adhesion": f"{4.9 * area} uN"},
+        "pusher_start": [start[0], f"{-600.0 - below * 1e6} um"],
+    }
+    limit = float(data["limits"]["force"].split()[0])
+    out["limits"] = {**data["limits"], "force": f"{limit * max(1.0, area)} uN"}
+    return out
 
 
 def _start(seed: int, limit_deg: float) -> float:
     return float(np.random.default_rng([seed, 9]).uniform(-limit_deg, limit_deg))
 
 
-def _straight(runs: int, macro: str, counter: list[int]) -> dict[str, float]:
-    base = _experiment("zesch_straight_push")
-    goal = 500e-6
-    ok, err_um, err_deg = 0, [], []
-    for seed in range(runs):
-        r = _run(_with_macro(_posed(base, _start(seed, 25.0)), macro), seed)
-        counter[0] += r["over_limit"]
-        e_um = abs(r["pose"][1] - goal) * 1e6
-        e_deg = abs(math.degrees(r["pose"][2]))
-        err_um.append(e_um)
-        err_deg.append(e_deg)
-        ok += r["status"] == "succeeded" and e_um <= SUCCESS_UM and e_deg <= SUCCESS_DEG
+def figure_jobs(runs: int, traces: int) -> list[Job]:
+    """Every run of every figure, grouped by figure, macro and setting."""
+    out: list[Job] = []
+    orient = _experiment("zesch_orient_table1")
+    for macro in ("orient_paper", "orient"):
+        for alpha in ALPHAS_DEG:
+            data = _with_macro(orient, macro, alpha=f"{alpha} deg")
+            out += [Job(("orient", macro, alpha), data, s, s < traces) for s in range(runs)]
+    central = _experiment("zesch_central_push_spread")
+    out += [Job(("central",), central, s, s < traces) for s in range(runs)]
+    straight = _experiment("zesch_straight_push")
+    for macro in ("straight_push_paper", "straight_push"):
+        for s in range(runs):
+            data = _with_macro(_posed(straight, _start(s, 25.0)), macro)
+            out.append(Job(("straight", macro), data, s, s < traces))
+    for name in PARTS:
+        part = _part(straight, name)
+        for macro in ("straight_push_paper", "straight_push"):
+            for s in range(runs):
+                data = _with_macro(_posed(part, _start(s, 25.0)), macro)
+                out.append(Job(("parts", name, macro), data, s))
+    align = _experiment("zesch_align")
+    for macro in ("align_paper", "align"):
+        for s in range(runs):
+            data = _with_macro(_posed(align, _start(s, 10.0)), macro)
+            out.append(Job(("align", macro), data, s, s < traces))
+    return out
+
+
+def run_all(
+    jobs: Iterable[Job], processes: int = 1, progress: Callable[[str], None] | None = None
+) -> list[Run]:
+    """The runs of ``jobs``, in order, made in ``processes`` processes."""
+    todo = list(jobs)
+    say = progress or (lambda _: None)
+    if processes > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=processes) as pool:
+            done: list[Run] = []
+            for i, run in enumerate(pool.map(_run, todo, chunksize=1)):
+                done.append(run)
+                if (i + 1) % 50 == 0:
+                    say(f"{i + 1} of {len(todo)} runs")
+            return done
+    done = []
+    for i, job in enumerate(todo):
+        done.append(_run(job))
+        if (i + 1) % 50 == 0:
+            say(f"{i + 1} of {len(todo)} runs")
+    return done
+
+
+def _sd(values: list[float]) -> float:
+    return float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
+
+
+def _orient_rows(runs: dict[tuple[Any, ...], list[Run]], macro: str) -> list[dict[str, float]]:
+    rows = []
+    for alpha in ALPHAS_DEG:
+        finals = [math.degrees(r.pose[2]) for r in runs[("orient", macro, alpha)]]
+        rows.append(
+            {
+                "alpha_deg": alpha,
+                "theta_f_mean_deg": float(np.mean(finals)),
+                "theta_f_sd_deg": _sd(finals),
+            }
+        )
+    return rows
+
+
+def _straight(runs: list[Run], goal: float = 500e-6) -> dict[str, float]:
+    err_um = [abs(r.pose[1] - goal) * 1e6 for r in runs]
+    err_deg = [abs(math.degrees(r.pose[2])) for r in runs]
+    ok = sum(
+        r.status == "succeeded" and e <= SUCCESS_UM and d <= SUCCESS_DEG
+        for r, e, d in zip(runs, err_um, err_deg, strict=True)
+    )
     return {
-        "runs": runs,
-        "success_rate": ok / runs,
+        "runs": len(runs),
+        "success_rate": ok / len(runs),
         "error_um_p95": float(np.percentile(err_um, 95)),
         "error_deg_p95": float(np.percentile(err_deg, 95)),
     }
 
 
-def _align(runs: int, macro: str, counter: list[int]) -> dict[str, float]:
+def _align(runs: list[Run]) -> dict[str, float]:
     """The spread over the runs that ended ``succeeded`` (NaN with fewer than two), the
     reference's displacement over all of them."""
-    base = _experiment("zesch_align")
     edge, angle, moved = [], [], []
-    for seed in range(runs):
-        r = _run(_with_macro(_posed(base, _start(seed, 10.0)), macro), seed)
-        counter[0] += r["over_limit"]
-        ref = r["reference"]
+    for r in runs:
+        ref = r.reference
+        assert ref is not None
         moved.append(float(np.max(np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1]))) * 1e6)
-        if r["status"] != "succeeded":
+        if r.status != "succeeded":
             continue
-        _, y, theta = r["pose"]
+        _, y, theta = r.pose
         edge.append((y + HALF * math.cos(theta) - (ref[-1, 1] - APOTHEM)) * 1e6)
         angle.append(math.degrees(theta - ref[-1, 2]))
-
-    def sd(values: list[float]) -> float:
-        return float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
-
     return {
-        "runs": runs,
+        "runs": len(runs),
         "succeeded": len(edge),
-        "spread_um": sd(edge),
-        "spread_deg": sd(angle),
+        "spread_um": _sd(edge),
+        "spread_deg": _sd(angle),
         "reference_displacement_um_max": float(np.max(moved)),
     }
 
 
+@dataclass
+class Reproduction:
+    """The figures (:attr:`figures`, the JSON of ``--json``) and, per figure and macro,
+    the traced runs and every run's final angle (deg) for the plots."""
+
+    figures: dict[str, Any]
+    traces: dict[tuple[Any, ...], list[Trace]] = field(default_factory=dict)
+    finals_deg: dict[tuple[Any, ...], list[float]] = field(default_factory=dict)
+
+
 def reproduce_zesch(
-    runs: int = 50, progress: Callable[[str], None] | None = None
-) -> dict[str, Any]:
-    """Every figure over ``runs`` seeds (see the module docstring); the JSON of
-    ``micropush reproduce zesch --json``."""
+    runs: int = 50,
+    progress: Callable[[str], None] | None = None,
+    jobs: int = 1,
+    traces: int = 0,
+) -> Reproduction:
+    """Every figure over ``runs`` seeds (see the module docstring), the runs shared
+    among ``jobs`` processes, the first ``traces`` of each figure traced."""
     say = progress or (lambda _: None)
-    over = [0]
-    say("orient (Table 1)")
-    orient = {"paper_algorithm": _orient(runs, "orient_paper", over)}
-    orient["micropush"] = _orient(runs, "orient", over)
-    say("central pushes")
-    central = _central(runs, over)
-    say("straight push")
-    straight = {
-        "paper_algorithm": _straight(runs, "straight_push_paper", over),
-        "micropush": _straight(runs, "straight_push", over),
-    }
-    say("alignment")
-    align = {"paper_algorithm": _align(runs, "align_paper", over), "micropush": None}
-    return {
-        "straight_push": straight,
-        "align": align,
-        "orient_table1": orient,
-        "central_push_spread_deg": central,
-        "runs_over_force_limit": over[0],
+    todo = figure_jobs(runs, traces)
+    say(f"{len(todo)} runs in {jobs} process(es)")
+    made = run_all(todo, jobs, say)
+    grouped: dict[tuple[Any, ...], list[Run]] = {}
+    for job, run in zip(todo, made, strict=True):
+        grouped.setdefault(job.group, []).append(run)
+    figures = {
+        "straight_push": {
+            "paper_algorithm": _straight(grouped[("straight", "straight_push_paper")]),
+            "micropush": _straight(grouped[("straight", "straight_push")]),
+        },
+        "align": {
+            "paper_algorithm": _align(grouped[("align", "align_paper")]),
+            "micropush": _align(grouped[("align", "align")]),
+        },
+        "orient_table1": {
+            "paper_algorithm": _orient_rows(grouped, "orient_paper"),
+            "micropush": _orient_rows(grouped, "orient"),
+        },
+        "central_push_spread_deg": _sd([math.degrees(r.pose[2]) for r in grouped[("central",)]]),
+        "parts": {
+            name: {
+                "paper_algorithm": _straight(grouped[("parts", name, "straight_push_paper")]),
+                "micropush": _straight(grouped[("parts", name, "straight_push")]),
+            }
+            for name in PARTS
+        },
+        "runs_over_force_limit": sum(r.over_limit for r in made),
         "paper": PAPER,
     }
+    return Reproduction(
+        figures,
+        {k: [r.trace for r in v if r.trace is not None] for k, v in grouped.items()},
+        {k: [math.degrees(r.pose[2]) for r in v] for k, v in grouped.items()},
+    )

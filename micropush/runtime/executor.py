@@ -50,7 +50,14 @@ from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
 from micropush.signals.events import SAFETY_EVENTS, Event
-from micropush.spec.expressions import EdgeView, EventView, ExpressionError, PoseView, evaluate
+from micropush.spec.expressions import (
+    EdgeView,
+    EventView,
+    ExpressionError,
+    PartView,
+    PoseView,
+    evaluate,
+)
 from micropush.spec.machine import si_value
 
 __all__ = ["Abort", "Executor", "Outcome", "Recording", "Scope", "StopRecord", "robust_rms"]
@@ -230,6 +237,7 @@ class Executor:
             "estimate": self._estimate,
         }
         self.edge = EdgeView(math.nan, math.nan, math.nan, math.nan, 0)
+        self.part = PartView.of(workpiece.shape.vertices())
         self.edge_side = ""
         nominal = workpiece.nominal_pose
         self.pose = np.array([nominal.x, nominal.y, nominal.theta])
@@ -334,6 +342,7 @@ class Executor:
             "event": EventView(latest.event, latest.t, latest.value),
             "visits": scope.visits[scope.state],
             "edge": self.edge,
+            "part": self.part,
         }
 
     def _holds(self, when: str, scope: Scope) -> bool:

@@ -13,6 +13,9 @@ Names an expression may use:
 * ``visits``: how many times the current state has been entered;
 * ``edge.x``, ``edge.y``, ``edge.theta``, ``edge.extent``, ``edge.touches``: the last
   edge a ``probe`` found (m, rad; NaN before one);
+* ``part.width``, ``part.height``, ``part.near_edge``: the workpiece's extent along x
+  and y and the length of its near edge (the one facing the pusher), in its own frame
+  (m): what a macro scales its offsets by to work on parts it was not written for;
 * units as factors: ``100 * um``, ``6 * deg``, ``2 * uN`` (SI values);
 * functions: abs, min, max, sqrt, sin, cos, tan, atan, atan2, hypot, degrees, radians.
 
@@ -30,6 +33,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from simpleeval import SimpleEval
 
 __all__ = [
@@ -40,6 +44,7 @@ __all__ = [
     "EdgeView",
     "EventView",
     "ExpressionError",
+    "PartView",
     "PoseView",
     "check_expression",
     "evaluate",
@@ -103,6 +108,27 @@ class EdgeView:
 
 
 @dataclass(frozen=True)
+class PartView:
+    """The workpiece's size as an expression sees it (m): its extent along x and y and
+    the length of its near edge, in its own frame."""
+
+    width: float
+    height: float
+    near_edge: float
+
+    @classmethod
+    def of(cls, vertices: Any) -> PartView:
+        """The view of a CCW outline (object frame, m): the near edge is the one whose
+        outward normal points most along -y."""
+        v = np.asarray(vertices, dtype=float)
+        edges = np.roll(v, -1, axis=0) - v
+        lengths = np.hypot(edges[:, 0], edges[:, 1])
+        facing = np.argmax(edges[:, 0] / lengths)  # outward normal (ey, -ex) along -y
+        width, height = np.ptp(v, axis=0)
+        return cls(float(width), float(height), float(lengths[facing]))
+
+
+@dataclass(frozen=True)
 class EventView:
     """An outcome as an expression sees it: its type, time (s) and value."""
 
@@ -117,8 +143,10 @@ BUILTIN_SAMPLES: dict[str, object] = {
     "event": EventView("done", 1.0, 1e-6),
     "visits": 1,
     "edge": EdgeView(1e-4, -2.5e-4, 0.01, 3e-4, 3),
+    "part": PartView(5e-4, 5e-4, 5e-4),
 }
 _OBJECT_FIELDS = {
+    "part": ("width", "height", "near_edge"),
     "pose": ("x", "y", "theta"),
     "event": ("type", "t", "value"),
     "edge": ("x", "y", "theta", "extent", "touches"),
@@ -180,7 +208,7 @@ def _parse(text: str) -> ast.Expression:
         if isinstance(node, ast.Attribute):
             base = node.value
             if not isinstance(base, ast.Name) or base.id not in _OBJECT_FIELDS:
-                text = "only pose.*, event.* and edge.* have fields"
+                text = "only pose.*, event.*, edge.* and part.* have fields"
                 raise ExpressionError(text, node.col_offset)
             if node.attr not in _OBJECT_FIELDS[base.id]:
                 fields = ", ".join(f"{base.id}.{f}" for f in _OBJECT_FIELDS[base.id])

@@ -32,3 +32,30 @@ def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> Non
     moved = np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1])
     assert float(moved.max()) < 1e-6
     assert len(run.events_of("obstacle")) >= 7  # the meeting and three pairs of turns
+
+
+def test_micropush_align_lays_the_part_flat_without_moving_the_reference(  # type: ignore[no-untyped-def]
+    micropush_lab, part_at
+) -> None:
+    reference = {
+        "kind": "part",
+        "name": "reference",
+        "shape": {"regular": {"sides": 6, "side": "530 um"}},
+        "pose": {"x": "0 um", "y": f"{(350e-6 + APOTHEM) * 1e6:.3f} um", "theta": "0 deg"},
+        "weight": "6.3 uN",
+        "supports": {"seed": 11},
+        "friction": {"adhesion": "33 uN"},
+    }
+    keywords = part_at(-7.0, objects=[reference], supports_seed=None)
+    run = micropush_lab.run_macro("align", seed=5, **keywords)
+    assert run.status == "succeeded", run.reason
+    ref = read_truth(run.path)["pose_reference"]
+    _, y, theta = run.final_pose_true
+    assert abs(math.degrees(theta - ref[-1, 2])) < 0.03
+    gap = (ref[-1, 1] - APOTHEM) - (y + 250e-6 * math.cos(theta))
+    assert abs(gap) < 1e-6
+    moved = np.hypot(ref[:, 0] - ref[0, 0], ref[:, 1] - ref[0, 1])
+    assert float(moved.max()) < 1e-6
+    pressed = run.events_of("pressed")
+    assert len(pressed) >= 2 and all(e["value"] < 8.5e-6 for e in pressed)
+    assert run.max_force < 12e-6

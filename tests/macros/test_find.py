@@ -49,3 +49,16 @@ def test_fit_edge_is_a_total_least_squares_line() -> None:
     assert centre == pytest.approx([0.0, -250e-6], abs=1e-12)
     _, flipped, _ = fit_edge(pts[::-1], math.pi)
     assert flipped == pytest.approx(theta + math.pi, abs=1e-9)
+
+
+def test_find_keeps_its_probes_on_a_smaller_part(micropush_lab) -> None:  # type: ignore[no-untyped-def]
+    small = {
+        "shape": {"rectangle": {"width": "300 um", "height": "300 um"}},
+        "weight": "0.4 uN",
+        "nominal_pose": {"x": "0 um", "y": "0 um", "theta": "0 deg"},
+    }
+    run = micropush_lab.run_macro("find", scene=_scene(1.5), workpiece=small)
+    assert run.status == "succeeded", run.reason
+    (probe,) = run.events_of("probe")
+    assert probe["touches"] == 3
+    assert probe["extent_um"] == pytest.approx(0.6 * 300.0, abs=5.0)  # 0.3 of it each side

@@ -292,3 +292,24 @@ def test_a_variable_reference_is_checked_with_the_initial_value(
     path = _file(tmp_path, COMPUTED.replace('step: "10 um"', 'step: "10 uN"'))
     (line,) = _validate(path, capsys)
     assert "distance: expected a length" in line
+
+
+def test_an_expression_sees_the_part_s_size() -> None:
+    from micropush.spec import ShapeSpec
+    from micropush.spec.expressions import PartView
+
+    hexagon = PartView.of(
+        ShapeSpec.model_validate({"regular": {"sides": 6, "side": "300 um"}}).vertices()
+    )
+    assert hexagon.near_edge == pytest.approx(300e-6)
+    assert hexagon.width == pytest.approx(600e-6)
+    assert hexagon.height == pytest.approx(300e-6 * 3**0.5)
+    wide = PartView.of(
+        ShapeSpec.model_validate({"rectangle": {"width": "800 um", "height": "200 um"}}).vertices()
+    )
+    assert (wide.width, wide.height, wide.near_edge) == pytest.approx((800e-6, 200e-6, 800e-6))
+    names = {"part": wide, "d": 200e-6}
+    assert evaluate("min(d, 0.4 * part.near_edge)", names) == pytest.approx(200e-6)
+    assert evaluate("min(d, 0.4 * part.height)", names) == pytest.approx(80e-6)
+    with pytest.raises(ExpressionError, match="unknown field part.depth; expected one of"):
+        check_expression("part.depth > 0", {"d": 1.0}, "number")
