@@ -668,6 +668,8 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
     for name, paper, alg, own in rows:
         print(f"{name:<{width}}  {paper:>22}  {alg:>16}  {own:>16}")
     print(f"runs over the force limit, of all the above: {r['runs_over_force_limit']}")
+    for group, n in r["runs_over_force_limit_by_group"].items():
+        print(f"  {group}: {n}")
     if args.plots:
         from micropush.report.zesch import plot_zesch
 

@@ -358,6 +358,11 @@ def reproduce_zesch(
             for name in PARTS
         },
         "runs_over_force_limit": sum(r.over_limit for r in made),
+        "runs_over_force_limit_by_group": {
+            " ".join(str(g) for g in group): n
+            for group, runs_of in grouped.items()
+            if (n := sum(r.over_limit for r in runs_of))
+        },
         "paper": PAPER,
     }
     return Reproduction(
