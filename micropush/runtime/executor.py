@@ -40,8 +40,10 @@ from micropush.mechanics.geometry import (
     edge_facing,
     edge_point,
     fit_edge,
+    inside_friction_cone,
     outward_normals,
     pose_from_edge,
+    push_angle,
     rotation,
 )
 from micropush.runtime.interrupt import StopRequest
@@ -165,6 +167,8 @@ class Executor:
         pacer: holds virtual time back to the wall clock (``pacing: wall``).
         stop: a stop request (from a signal) looked at after every block: motion is
             stopped and the run aborted.
+        tip_friction: the pusher tip's friction coefficient, which a push whose alpha
+            a variable gives is checked against when it runs (None: unknown, unchecked).
     """
 
     def __init__(
@@ -181,8 +185,10 @@ class Executor:
         on_block: Callable[[float, str], None] | None = None,
         pacer: Any = None,
         stop: StopRequest | None = None,
+        tip_friction: float | None = None,
     ) -> None:
         self.rig = rig
+        self.tip_friction = tip_friction
         self.stop_request = stop
         self.record_failure = ""
         self.recorder = recorder
@@ -387,7 +393,26 @@ class Executor:
                 for err in e.errors()
             )
             raise Abort(f"{self.state_path}: its action from the variables: {problems}") from None
+        if action.kind == "push" and "alpha" in scope.machine.computed_fields(scope.state):
+            self._check_cone(action)
         return self.handlers[action.kind](action)
+
+    def _check_cone(self, action: Any) -> None:
+        """Refuse, before it moves, a push whose computed alpha lies outside the friction
+        cone of its edge as the plan's pose estimate has it (``inside_cone``)."""
+        mu = self.tip_friction
+        if mu is None or not action.inside_cone:
+            return
+        edge, _ = self._edge(action.edge)
+        head_on = push_angle(self.workpiece.shape.vertices(), self.pose, edge)
+        if inside_friction_cone(action.alpha, head_on, mu):
+            return
+        lo, hi = (math.degrees(head_on + s * math.atan(mu)) for s in (-1.0, 1.0))
+        raise Abort(
+            f"{self.state_path}: alpha {math.degrees(action.alpha):.1f} deg (from a variable) "
+            f"is outside the friction cone of the {action.edge} edge, {lo:.1f} to {hi:.1f} "
+            f"deg (tip friction {mu:g}); the tip would slide along the edge"
+        )
 
     def _transition(self, src: str, dst: str, event: str, detail: str = "") -> None:
         if dst == "failed":

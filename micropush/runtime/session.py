@@ -227,6 +227,7 @@ def run_experiment(
                     on_block=on_block,
                     pacer=pacer,
                     stop=stop,
+                    tip_friction=profile.tip_friction(),
                 )
                 try:
                     status = ex.run_machine(_machine(experiment, resolve_macro), "run")

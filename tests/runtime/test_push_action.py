@@ -132,3 +132,39 @@ def test_the_cone_follows_the_part_s_nominal_angle() -> None:
 def test_a_push_needs_one_distance(fields: dict[str, str], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         PushAction.model_validate(fields)
+
+
+COMPUTED = """name: computed_alpha
+workpiece:
+  shape: {rectangle: {width: "500 um", height: "500 um"}}
+scene:
+  pusher_start: ["0 um", "-400 um"]
+run:
+  variables: {angle: "10 deg"}
+  initial: turn
+  states:
+    turn:
+      action: {kind: set, values: {angle: "ANGLE"}}
+      on: {done: push}
+    push:
+      action: {kind: push, edge: near, alpha: "$angle", dy: "40 um"}
+      on: {done: succeeded, distance: failed}
+"""
+
+
+@pytest.mark.parametrize(("angle", "status"), [("12 * deg", "succeeded"), ("30 * deg", "aborted")])
+def test_a_computed_alpha_is_checked_against_the_cone_when_the_push_runs(
+    tmp_path: Path, angle: str, status: str
+) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(COMPUTED.replace("ANGLE", angle))
+    result = _run(path, tmp_path / "run")
+    assert result.summary.status == status, result.summary.reason
+    if status == "aborted":
+        assert result.summary.reason == (
+            "run.push: alpha 30.0 deg (from a variable) is outside the friction cone of the "
+            "near edge, -14.0 to 14.0 deg (tip friction 0.25); the tip would slide along "
+            "the edge"
+        )
+        moves = [e for e in read_events(tmp_path / "run") if e["type"] == "move"]
+        assert not moves  # refused before any motion

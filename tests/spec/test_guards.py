@@ -311,5 +311,5 @@ def test_an_expression_sees_the_part_s_size() -> None:
     names = {"part": wide, "d": 200e-6}
     assert evaluate("min(d, 0.4 * part.near_edge)", names) == pytest.approx(200e-6)
     assert evaluate("min(d, 0.4 * part.height)", names) == pytest.approx(80e-6)
-    with pytest.raises(ExpressionError, match="unknown field part.depth; expected one of"):
+    with pytest.raises(ExpressionError, match=r"unknown field part\.depth; expected one of"):
         check_expression("part.depth > 0", {"d": 1.0}, "number")
