@@ -49,6 +49,11 @@ scene:
   initial_dwell: "30 s"
   pusher_start: ["0 um", "-600 um"]
 
+# The tip of the paper's rig (as in zesch_orient_table1): side pushes at alpha 30 deg
+# stay inside its friction cone, -38.7 to 38.7 deg about the edge's normal.
+settings:
+  tip_friction: 0.8
+
 limits:
   force: "20 uN"
 

@@ -36,6 +36,9 @@ parameters:
   alpha:
     default: "30 deg"
     description: the pushing angle of the side pushes, mirrored for theta > 0
+  speed:
+    default: "0.2 mm/s"
+    description: the speed of every push
 variables:
   offset: "0 um"
   angle: "0 deg"
@@ -91,6 +94,7 @@ states:
       offset: "$offset"
       alpha: "$angle"
       dy: "$dy"
+      speed: "$speed"
       standoff: "50 um"
       max_distance: "200 um"
       until: [loss_of_object]

@@ -547,6 +547,15 @@ def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
         help="zesch: write PNG plots like the paper's Fig. 5, 7, 8 and 9 into DIR",
     )
     parser.add_argument(
+        "--conditions",
+        nargs="*",
+        default=None,
+        metavar="COND",
+        help="zesch: instead of the paper's figures, micropush's straight push and "
+        "alignment at these operating conditions of the detector benches (all of the grid "
+        "if none is named)",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="end with one JSON object on the last line"
     )
 
@@ -569,6 +578,8 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
         raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 2 runs"))
     if args.jobs < 1:
         raise ConfigError(Issue("command line", 0, 0, "--jobs", "expected at least 1 job"))
+    if args.conditions is not None:
+        return _reproduce_conditions(args)
     rep = reproduce_zesch(
         runs=args.runs,
         progress=lambda s: print(f"running: {s}", file=sys.stderr),
@@ -675,6 +686,37 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
 
         for path in plot_zesch(rep, args.plots):
             print(f"wrote {path}")
+    if args.json:
+        print(json.dumps(_finite(r)))
+    return EXIT_OK
+
+
+def _reproduce_conditions(args: argparse.Namespace) -> int:
+    from micropush.bench.traces import CONDITIONS, condition
+    from micropush.bench.zesch import reproduce_conditions
+
+    names = [n for text in args.conditions for n in _split_conditions(text)]
+    chosen = [condition(n) for n in names] if names else list(CONDITIONS.values())
+    r = reproduce_conditions(
+        chosen,
+        runs=args.runs,
+        progress=lambda s: print(f"running: {s}", file=sys.stderr),
+        jobs=args.jobs,
+    )
+    width = max(len(name) for name in r)
+    print(
+        f"{'condition':<{width}}  {'straight push':>13}  {'p95 um, deg':>12}  {'align':>7}  "
+        f"{'spread um, deg':>15}  {'R moved um':>10}  {'over limit':>10}"
+    )
+    for name, row in r.items():
+        s, a = row["straight_push"], row["align"]
+        print(
+            f"{name:<{width}}  {s['success_rate']:>13.0%}  "
+            f"{s['error_um_p95']:>5.1f}, {s['error_deg_p95']:>4.2f}  "
+            f"{a['succeeded']:>3}/{a['runs']:<3}  "
+            f"{a['spread_um']:>7.3f}, {a['spread_deg']:>6.4f}  "
+            f"{a['reference_displacement_um_max']:>10.2f}  {row['runs_over_force_limit']:>10}"
+        )
     if args.json:
         print(json.dumps(_finite(r)))
     return EXIT_OK

@@ -46,7 +46,9 @@ __all__ = [
     "Reproduction",
     "Run",
     "Trace",
+    "condition_jobs",
     "figure_jobs",
+    "reproduce_conditions",
     "reproduce_zesch",
     "run_all",
 ]
@@ -99,12 +101,14 @@ class Run:
 @dataclass(frozen=True)
 class Job:
     """One run of a figure: its group (figure, macro, setting), the experiment as YAML
-    data, its seed, and whether to keep its trajectories."""
+    data, its seed, whether to keep its trajectories, and the operating condition of
+    the detector benches to run it at (None: the profile as it is)."""
 
     group: tuple[Any, ...]
     data: dict[str, Any]
     seed: int
     trace: bool = False
+    condition: Any = None
 
 
 def _experiment(name: str) -> dict[str, Any]:
@@ -157,6 +161,8 @@ def _run(job: Job) -> Run:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         profile = resolve_profile(spec.profile)
+        if job.condition is not None:
+            profile = _conditioned_profile(profile, job.condition)
         run_experiment(spec, profile, resolve_macro, seed=job.seed, out_dir=out)
         summary = read_summary(out)
         truth = read_truth(out)
@@ -199,6 +205,52 @@ def _part(data: dict[str, Any], name: str) -> dict[str, Any]:
     return out
 
 
+def _conditioned_profile(profile: Any, cond: Any) -> Any:
+    """The profile at a detector bench condition: its cantilever, noise and drift."""
+    p = profile.model_copy(deep=True)
+    p.pusher.stiffness = cond.stiffness
+    p.sensor.noise_rms *= cond.noise
+    p.sensor.offset_drift *= cond.drift
+    return p
+
+
+def _conditioned(data: dict[str, Any], cond: Any, macro: str) -> dict[str, Any]:
+    """``data`` at a detector bench condition: every kinetic friction coefficient of the
+    scene and the part's weight scaled, a square of the condition's size (weight and
+    adhesion with its area), its force limit, and the pushes at its speed (the meeting
+    push of an alignment). The condition's contact offset is the macro's to choose."""
+    from micropush.spec.scene import FrictionSpec
+
+    out = dict(data)
+    area = (cond.size / 500e-6) ** 2
+    if cond.size != 500e-6:
+        side = f"{cond.size * 1e6} um"
+        square = {"rectangle": {"width": side, "height": side}}
+        out["workpiece"] = {**out["workpiece"], "shape": square}
+    kinetic = FrictionSpec().kinetic * cond.friction
+    scene = dict(out["scene"])
+    scene["friction"] = {
+        **scene.get("friction", {}),
+        "kinetic": kinetic,
+        "adhesion": f"{4.9 * area} uN",
+    }
+    scene["objects"] = [
+        {**o, "friction": {**o.get("friction", {}), "kinetic": kinetic}}
+        if o.get("kind") == "part"
+        else o
+        for o in scene.get("objects", [])
+    ]
+    below = -HALF + cond.size / 2
+    start = scene["pusher_start"]
+    scene["pusher_start"] = [start[0], f"{-600.0 - below * 1e6} um"]
+    out["scene"] = scene
+    out["workpiece"] = {**out["workpiece"], "weight": f"{1.1 * area * cond.weight} uN"}
+    if cond.force_limit is not None:
+        out["limits"] = {**out.get("limits", {}), "force": f"{cond.force_limit * 1e6} uN"}
+    speed = f"{cond.speed * 1e3} mm/s"
+    return _with_macro(out, macro, speed=speed)
+
+
 def _start(seed: int, limit_deg: float) -> float:
     return float(np.random.default_rng([seed, 9]).uniform(-limit_deg, limit_deg))
 
@@ -229,6 +281,51 @@ def figure_jobs(runs: int, traces: int) -> list[Job]:
         for s in range(runs):
             data = _with_macro(_posed(align, _start(s, 10.0)), macro)
             out.append(Job(("align", macro), data, s, s < traces))
+    return out
+
+
+#: The macros the condition grid runs, with the figure each belongs to.
+CONDITION_MACROS = (("straight", "straight_push"), ("align", "align"))
+
+
+def condition_jobs(runs: int, conditions: Iterable[Any]) -> list[Job]:
+    """micropush's straight push and alignment, ``runs`` seeds each, at each of the
+    detector benches' ``conditions``."""
+    out: list[Job] = []
+    bases = {"straight": _experiment("zesch_straight_push"), "align": _experiment("zesch_align")}
+    limits = {"straight": 25.0, "align": 10.0}
+    for cond in conditions:
+        for figure, macro in CONDITION_MACROS:
+            for s in range(runs):
+                data = _conditioned(_posed(bases[figure], _start(s, limits[figure])), cond, macro)
+                out.append(Job(("condition", cond.name, figure), data, s, condition=cond))
+    return out
+
+
+def reproduce_conditions(
+    conditions: Iterable[Any],
+    runs: int = 10,
+    progress: Callable[[str], None] | None = None,
+    jobs: int = 1,
+) -> dict[str, Any]:
+    """Per condition, micropush's straight push and alignment figures (as
+    :func:`reproduce_zesch` gives them) and the runs over the force limit."""
+    chosen = list(conditions)
+    todo = condition_jobs(runs, chosen)
+    (progress or (lambda _: None))(f"{len(todo)} runs in {jobs} process(es)")
+    made = run_all(todo, jobs, progress)
+    grouped: dict[tuple[Any, ...], list[Run]] = {}
+    for job, run in zip(todo, made, strict=True):
+        grouped.setdefault(job.group, []).append(run)
+    out: dict[str, Any] = {}
+    for cond in chosen:
+        straight = grouped[("condition", cond.name, "straight")]
+        align = grouped[("condition", cond.name, "align")]
+        out[cond.name] = {
+            "straight_push": _straight(straight),
+            "align": _align(align),
+            "runs_over_force_limit": sum(r.over_limit for r in (*straight, *align)),
+        }
     return out
 
 
