@@ -102,6 +102,16 @@ camera:
   pixel_size: "2 um"
   pixel_noise: 0.3
 
+# A rotation stage under the substrate, off: with `enabled: true` the rig gains the
+# `rotation` capability and the `rotate` action turns the substrate, and the parts on
+# it, about `axis`. A motorised microscope stage's figures; modelling choices.
+rotation_stage:
+  enabled: false
+  axis: ["0 um", "0 um"]
+  speed: "10 deg/s"
+  resolution: "0.001 deg"
+  error: "0.002 deg"
+
 # Part-to-part and part-to-wall contacts: a stiff penalty contact with silicon-on-silicon
 # friction; modelling choices, not measured values.
 contacts:

@@ -629,6 +629,16 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
             f"{sm['error_deg_p95']:.2f}",
         ),
     ]
+    sr = r["straight_push"]["micropush_rotation_stage"]
+    rows += [
+        ("straight push, rotation stage: success", "-", "-", f"{sr['success_rate']:.0%}"),
+        (
+            "straight push, rotation stage: p95 (um, deg)",
+            "-",
+            "-",
+            f"{sr['error_um_p95']:.1f}, {sr['error_deg_p95']:.2f}",
+        ),
+    ]
     ap, am, pa = r["align"]["paper_algorithm"], r["align"]["micropush"], PAPER["align"]
     rows += [
         (

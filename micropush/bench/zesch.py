@@ -14,6 +14,7 @@ too. Errors are measured against simulation truth:
 * straight push from theta0 uniform in (-25, 25) deg to y = 0.5 mm and theta = 0: the
   success ratio (ended ``succeeded`` within 7 um along y and 2 deg, the paper's
   accuracy) and the 95th percentiles of the final errors along y (um) and in angle;
+  micropush's also with the profile's rotation stage enabled (``straight_push_rotary``);
 * alignment against the hexagonal reference from theta0 uniform in (-10, 10) deg: how
   many runs ended ``succeeded``, the spread (standard deviation over those) of the
   part's far edge along y and of its angle relative to the reference, and the
@@ -109,6 +110,7 @@ class Job:
     seed: int
     trace: bool = False
     condition: Any = None
+    rotation_stage: bool = False
 
 
 def _experiment(name: str) -> dict[str, Any]:
@@ -163,6 +165,9 @@ def _run(job: Job) -> Run:
         profile = resolve_profile(spec.profile)
         if job.condition is not None:
             profile = _conditioned_profile(profile, job.condition)
+        if job.rotation_stage:
+            stage = profile.rotation_stage.model_copy(update={"enabled": True})
+            profile = profile.model_copy(update={"rotation_stage": stage})
         run_experiment(spec, profile, resolve_macro, seed=job.seed, out_dir=out)
         summary = read_summary(out)
         truth = read_truth(out)
@@ -270,6 +275,9 @@ def figure_jobs(runs: int, traces: int) -> list[Job]:
         for s in range(runs):
             data = _with_macro(_posed(straight, _start(s, 25.0)), macro)
             out.append(Job(("straight", macro), data, s, s < traces))
+    for s in range(runs):
+        data = _with_macro(_posed(straight, _start(s, 25.0)), "straight_push_rotary")
+        out.append(Job(("straight", "straight_push_rotary"), data, s, rotation_stage=True))
     for name in PARTS:
         part = _part(straight, name)
         for macro in ("straight_push_paper", "straight_push"):
@@ -437,6 +445,7 @@ def reproduce_zesch(
         "straight_push": {
             "paper_algorithm": _straight(grouped[("straight", "straight_push_paper")]),
             "micropush": _straight(grouped[("straight", "straight_push")]),
+            "micropush_rotation_stage": _straight(grouped[("straight", "straight_push_rotary")]),
         },
         "align": {
             "paper_algorithm": _align(grouped[("align", "align_paper")]),

@@ -18,6 +18,9 @@ Capabilities (:data:`CAPABILITIES`, the names a profile and an experiment use):
     cantilever's stiffness.
 ``camera``
     :class:`Camera`: frames with a pose estimate of the part.
+``rotation``
+    :class:`RotationStage`: a rotation stage under the substrate that turns it, and the
+    parts resting on it, about a fixed axis.
 ``device_guard``
     :class:`DeviceGuard`: guarded moves that the rig's fast loop ends itself, a stated
     number of samples after the event (a realtime target). Without it, the host guards:
@@ -44,13 +47,14 @@ __all__ = [
     "DeviceGuard",
     "ForceSensor",
     "Rig",
+    "RotationStage",
     "Stage",
     "check_supports",
     "protocol_members",
 ]
 
 #: Capability names, in the order they are listed.
-CAPABILITIES: tuple[str, ...] = ("stage", "force", "camera", "device_guard")
+CAPABILITIES: tuple[str, ...] = ("stage", "force", "camera", "rotation", "device_guard")
 
 
 @runtime_checkable
@@ -121,6 +125,25 @@ class Camera(Protocol):
     @property
     def frame_rate_Hz(self) -> float:
         """Frame rate, Hz."""
+        ...
+
+
+@runtime_checkable
+class RotationStage(Protocol):
+    """A rotation stage under the substrate, turning it about a fixed axis."""
+
+    @property
+    def axis_xy(self) -> tuple[float, float]:
+        """Where its axis meets the substrate (world, m)."""
+        ...
+
+    def angle(self) -> float:
+        """The angle it reports, rad (counter-clockwise seen from above)."""
+        ...
+
+    def rotate(self, delta_rad: float) -> float:
+        """Start turning by ``delta_rad``; returns how long the turn takes, s. Raises
+        :class:`~micropush.errors.HardwareError` while the pusher touches a part."""
         ...
 
 
@@ -204,6 +227,9 @@ class Rig(Protocol):
 
     @property
     def guard(self) -> DeviceGuard | None: ...
+
+    @property
+    def rotation(self) -> RotationStage | None: ...
 
     @property
     def samples(self) -> int:

@@ -284,6 +284,28 @@ class PushingWorld:
         self.js = rng.integers(0, len(self.sup_i), size=n_jumps).astype(np.int64)
         self.jf = np.exp(rng.normal(0.0, fp.jump_size, size=n_jumps) + 0.0)
 
+    def rotate_substrate(self, delta: float, axis: tuple[float, float]) -> None:
+        """Turn the substrate by ``delta`` (rad, counter-clockwise) about ``axis`` (m):
+        the bodies resting on it and the walls fixed to it turn with it, and so does its
+        friction field (each point of the substrate keeps its friction). The tip must
+        touch nothing: raises :class:`MechanicsError` while it does."""
+        if self.tip_i[0] >= 0:
+            raise MechanicsError("the substrate cannot turn while the tip touches a part")
+        c, s = math.cos(delta), math.sin(delta)
+        rot = np.array([[c, -s], [s, c]])
+        centre = np.asarray(axis, dtype=float)
+        self.body_f[:, :2] = (self.body_f[:, :2] - centre) @ rot.T + centre
+        self.body_f[:, 2] += delta
+        self.body_f[:, 3:6] = 0.0
+        if len(self.walls):
+            self.walls[:, :2] = (self.walls[:, :2] - centre) @ rot.T + centre
+            self.walls[:, 2:4] = self.walls[:, 2:4] @ rot.T
+        # cos(k . p' + phi) at p' = R(-delta)(p - c) + c is cos(k' . p + phi') with
+        # k' = R(delta) k and phi' = phi + (k - k') . c
+        turned = self.fk @ rot.T
+        self.fphi += (self.fk - turned) @ centre
+        self.fk[:] = turned
+
     @property
     def n_bodies(self) -> int:
         return len(self.body_f)

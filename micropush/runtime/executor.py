@@ -30,7 +30,7 @@ from typing import Any, Protocol
 import numpy as np
 from pydantic import ValidationError
 
-from micropush.errors import RecordError, RunError, SafetyViolation
+from micropush.errors import HardwareError, RecordError, RunError, SafetyViolation
 from micropush.fsm import CompiledMachine
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.protocols import Rig
@@ -86,6 +86,13 @@ class StateTimeout(Exception):
     def __init__(self, owner: int) -> None:
         super().__init__(f"deadline {owner} passed")
         self.owner = owner
+
+
+@dataclass(frozen=True)
+class _Pause:
+    """A wait of ``duration`` (s) the runtime makes itself (while a stage turns)."""
+
+    duration: float
 
 
 class Abort(Exception):
@@ -239,6 +246,7 @@ class Executor:
             "move": self._move,
             "push": self._push,
             "set": self._set,
+            "rotate": self._rotate,
             "probe": self._probe,
             "estimate": self._estimate,
         }
@@ -476,6 +484,26 @@ class Executor:
             blk, _ = self._read(step)
             n -= len(blk)
         return Outcome("done")
+
+    def _rotate(self, action: Any) -> Outcome:
+        """Turn the substrate with the rotation stage and wait while it turns; the plan's
+        pose estimate turns about the stage's axis by the commanded angle."""
+        stage = self.rig.rotation
+        if stage is None:
+            raise Abort(f"{self.state_path}: rig {self.rig.name!r} has no rotation stage")
+        try:
+            duration = stage.rotate(action.angle)
+        except HardwareError as e:
+            raise Abort(f"{self.state_path}: {e}", "fault") from None
+        axis = np.array(stage.axis_xy)
+        x, y, theta = (float(c) for c in self.pose)
+        moved = rotation(action.angle) @ (np.array([x, y]) - axis) + axis
+        self.pose = np.array([moved[0], moved[1], theta + action.angle])
+        self._event(
+            Event("rotate", self.rig.time, "runtime", action.angle, self.rig.samples - 1),
+            duration_s=duration,
+        )
+        return self._wait(_Pause(duration))
 
     def _move_to(self, action: Any) -> Outcome:
         return self.guarded_move((action.x, action.y), action.speed, {"contact"})

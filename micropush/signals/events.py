@@ -46,11 +46,12 @@ EVENT_TYPES: tuple[str, ...] = (
 #: the run record failed and motion has stopped (``detail`` why: a full disk); a probe
 #: fitted an edge to its touches (``value`` its angle in rad, with its point, extent and
 #: touches); the plan's pose estimate was updated (``value`` its angle, ``detail`` from
-#: what).
+#: what); the rotation stage turned the substrate (``value`` the commanded turn, rad).
 RECORD_EVENTS: tuple[str, ...] = (
     "tare",
     "probe",
     "estimate",
+    "rotate",
     "noise_warning",
     "move",
     "move_end",

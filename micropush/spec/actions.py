@@ -30,6 +30,7 @@ __all__ = [
     "MoveToAction",
     "ProbeAction",
     "PushAction",
+    "RotateAction",
     "SetAction",
     "TareAction",
     "WaitAction",
@@ -202,6 +203,16 @@ class SetAction(SpecModel):
     values: Annotated[dict[str, Scalar], Field(min_length=1, max_length=32)]
 
 
+class RotateAction(SpecModel):
+    """Turn the substrate by ``angle`` (rad, counter-clockwise seen from above) with the
+    rig's rotation stage: the part, and everything resting on the substrate, turns with
+    it about the stage's axis, and the plan's pose estimate with them. The pusher must
+    touch nothing (back it off first). Outcome: ``done``."""
+
+    kind: Literal["rotate"] = "rotate"
+    angle: Annotated[Angle, Field(ge=-math.pi, le=math.pi)]
+
+
 #: Any action, told apart by its ``kind``.
 ActionSpec = Annotated[
     TareAction
@@ -212,6 +223,7 @@ ActionSpec = Annotated[
     | PushAction
     | ProbeAction
     | EstimateAction
-    | SetAction,
+    | SetAction
+    | RotateAction,
     Field(discriminator="kind"),
 ]

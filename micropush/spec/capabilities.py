@@ -43,6 +43,7 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "set": (),
     "probe": ("stage", "force"),
     "estimate": (),
+    "rotate": ("rotation",),
 }
 
 

@@ -21,9 +21,10 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 from micropush.spec.base import SpecModel
 from micropush.spec.detectors import DetectorSpec, default_detectors
 from micropush.spec.limits import LimitsSpec
-from micropush.spec.quantities import NonNegativeLength, PositiveLength, Range
+from micropush.spec.quantities import NonNegativeLength, Point2, PositiveLength, Range
 from micropush.units import (
     Acceleration,
+    Angle,
     Force,
     ForceNoiseDensity,
     Frequency,
@@ -45,6 +46,7 @@ __all__ = [
     "PiProfileSpec",
     "ProfileSpec",
     "PusherSpec",
+    "RotationStageSpec",
     "RtProfileSpec",
     "RunPolicySpec",
     "SensorSpec",
@@ -320,6 +322,20 @@ class CameraSpec(SpecModel):
     pixel_noise: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.3
 
 
+class RotationStageSpec(SpecModel):
+    """A rotation stage under the substrate, off unless ``enabled``: it turns the
+    substrate, and the parts and walls on it, about ``axis`` (world, m) at ``speed``
+    (rad/s; "10 deg/s"), in steps of ``resolution`` (rad), each turn off by a random
+    error of RMS ``error`` (rad). The parts turn with the substrate as they rest on it;
+    the pusher must touch nothing while it turns."""
+
+    enabled: bool = False
+    axis: Point2 = ("0 um", "0 um")
+    speed: Annotated[Frequency, Field(gt=0)] = "10 deg/s"
+    resolution: Annotated[Angle, Field(ge=0)] = "0.001 deg"
+    error: Annotated[Angle, Field(ge=0)] = "0.002 deg"
+
+
 class ContactsSpec(SpecModel):
     """Contacts between parts and obstacles: stiffness (N/m) and friction coefficient."""
 
@@ -364,12 +380,16 @@ class SimulatedProfileSpec(ProfileSpec):
     stages: StagesSpec = Field(default_factory=StagesSpec)
     camera: CameraSpec | None = Field(default_factory=CameraSpec)
     contacts: ContactsSpec = Field(default_factory=ContactsSpec)
+    rotation_stage: RotationStageSpec = Field(default_factory=RotationStageSpec)
     faults: Annotated[list[FaultSpec], Field(max_length=16)] = Field(default_factory=list)
 
     KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "device_guard"})
 
     def capabilities(self) -> frozenset[str]:
-        return self.KIND_CAPABILITIES | ({"camera"} if self.camera is not None else set())
+        extra = {"camera"} if self.camera is not None else set()
+        if self.rotation_stage.enabled:
+            extra.add("rotation")
+        return self.KIND_CAPABILITIES | extra
 
     def settable(self) -> dict[str, tuple[float, float]]:
         return {"tip_friction": self.pusher.tip_friction_range}

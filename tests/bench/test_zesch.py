@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from micropush import cli
-from micropush.bench.zesch import figure_jobs, run_all
+from micropush.bench.zesch import condition_jobs, figure_jobs, run_all
 
 
 def test_a_short_reproduction_prints_every_figure(
@@ -62,3 +62,31 @@ def test_the_runs_do_not_depend_on_the_processes() -> None:
 def test_too_few_runs_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["reproduce", "zesch", "--runs", "1"]) == 2
     assert capsys.readouterr().err.strip() == "command line: --runs: expected at least 2 runs"
+
+
+def test_the_condition_grid_runs_the_macros_at_each_condition(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    args = ["reproduce", "zesch", "--conditions", "noise_3", "--runs", "2", "--json"]
+    assert cli.main(args) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    r = json.loads(lines[-1])
+    assert list(r) == ["noise_3"]
+    row = r["noise_3"]
+    assert row["straight_push"]["runs"] == 2 and row["align"]["runs"] == 2
+    assert lines[1].startswith("noise_3")
+
+
+def test_a_condition_changes_the_profile_and_the_scene() -> None:
+    from micropush.bench.traces import CONDITIONS
+
+    [straight, *_] = condition_jobs(1, [CONDITIONS["sticky_heavy_stiff"]])
+    assert straight.condition.stiffness == 32.0
+    scene, part = straight.data["scene"], straight.data["workpiece"]
+    assert scene["friction"]["kinetic"] == pytest.approx(0.7)
+    assert part["weight"] == "3.3000000000000003 uN"
+    assert straight.data["run"]["with"]["speed"] == "0.2 mm/s"
+    [small, *_] = condition_jobs(1, [CONDITIONS["part_300"]])
+    assert small.data["workpiece"]["shape"] == {
+        "rectangle": {"width": "300.0 um", "height": "300.0 um"}
+    }

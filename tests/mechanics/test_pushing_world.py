@@ -474,3 +474,35 @@ def test_bad_world_inputs_raise() -> None:
     )
     with pytest.raises(MechanicsError):
         make_world(bodies=bodies)
+
+
+def _field(world: PushingWorld, p: Array) -> float:
+    """The substrate's friction field at world point ``p`` (its modes at t = 0)."""
+    return float(np.sum(world.famp * np.cos(world.fk @ p + world.fphi)))
+
+
+def test_turning_the_substrate_turns_what_rests_on_it_and_its_friction() -> None:
+    wall = WallParams(point=(0.0, 2 * H), normal=(0.0, -1.0))
+    world = make_world(field=FieldParams(), walls=(wall,), start=(0.0, -3 * H), seed=4)
+    world.step(line((0.0, -3 * H), (0.0, -2 * H)))  # the tip stays clear of the part
+    axis = np.array([100e-6, -50e-6])
+    delta = math.radians(12.0)
+    c, s = math.cos(delta), math.sin(delta)
+    rot = np.array([[c, -s], [s, c]])
+    substrate = [np.array([30e-6, 40e-6]), np.array([-200e-6, 150e-6])]
+    before = [_field(world, p) for p in substrate]
+    pose = world.poses()[0]
+    world.rotate_substrate(delta, tuple(axis))
+    after = [_field(world, rot @ (p - axis) + axis) for p in substrate]
+    np.testing.assert_allclose(after, before, rtol=0, atol=1e-12)
+    turned = world.poses()[0]
+    np.testing.assert_allclose(turned[:2], rot @ (pose[:2] - axis) + axis, atol=1e-15)
+    assert turned[2] == pytest.approx(pose[2] + delta)
+    np.testing.assert_allclose(world.walls[0, 2:4], rot @ np.array([0.0, -1.0]), atol=1e-15)
+
+
+def test_the_substrate_does_not_turn_under_a_touching_tip() -> None:
+    world = make_world()
+    world.step(line((0.0, -H - 1e-9), (0.0, -H + 2e-6)))
+    with pytest.raises(MechanicsError, match="touches a part"):
+        world.rotate_substrate(0.01, (0.0, 0.0))

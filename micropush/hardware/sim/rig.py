@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from micropush.errors import HardwareError
+from micropush.errors import HardwareError, MechanicsError
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.rig import RigBase
 from micropush.hardware.sim.camera import Camera, CameraParams
@@ -144,6 +144,37 @@ class SimCamera(_SimDevice):
         return self._rig.cam.frame_rate_Hz
 
 
+class SimRotationStage(_SimDevice):
+    """The rotation stage under the substrate: a turn is commanded in steps of its
+    resolution, lands off by its random error, and takes ``|delta| / speed``; the parts
+    resting on the substrate turn with it (the whole turn is applied at its start, as
+    nothing touches them while it lasts)."""
+
+    def __init__(self, rig: SimulatedRig, name: str, rng: np.random.Generator) -> None:
+        super().__init__(rig, name)
+        self._spec = rig.profile.rotation_stage
+        self._rng = rng
+        self._angle = 0.0
+
+    @property
+    def axis_xy(self) -> tuple[float, float]:
+        return (float(self._spec.axis[0]), float(self._spec.axis[1]))
+
+    def angle(self) -> float:
+        return self._angle
+
+    def rotate(self, delta_rad: float) -> float:
+        step = float(self._spec.resolution)
+        commanded = round(delta_rad / step) * step if step > 0 else float(delta_rad)
+        actual = commanded + float(self._rng.normal(0.0, float(self._spec.error)))
+        try:
+            self._rig.world.rotate_substrate(actual, self.axis_xy)
+        except MechanicsError as e:
+            raise HardwareError(f"rotation stage: {e}") from None
+        self._angle += commanded
+        return abs(commanded) / float(self._spec.speed)
+
+
 class SimGuard(_SimDevice):
     """Guarded moves ended by the fast loop, ``guard.latency`` after the event."""
 
@@ -204,7 +235,7 @@ class SimulatedRig(RigBase):
         self.sample_rate_Hz = float(profile.sample_rate)
         self.dt = 1.0 / self.sample_rate_Hz
         self.guard_site: str = profile.guard.site
-        world_seq, sensor_seq, camera_seq = np.random.SeedSequence(seed).spawn(3)
+        world_seq, sensor_seq, camera_seq, rotation_seq = np.random.SeedSequence(seed).spawn(4)
         self.params = world_params(profile, experiment, seed)
         self.world = PushingWorld(self.params, np.random.default_rng(world_seq))
         self._world_arrays = self.world.state_arrays()
@@ -249,6 +280,11 @@ class SimulatedRig(RigBase):
         self.force = SimForceSensor(self, "force")
         self.camera = SimCamera(self, "camera") if self.cam is not None else None
         self.guard = SimGuard(self, "guard")
+        self.rotation = (
+            SimRotationStage(self, "rotation", np.random.default_rng(rotation_seq))
+            if profile.rotation_stage.enabled
+            else None
+        )
         self._vertices = self.params.bodies[0].vertices
         self._samples = 0
         self._ctl = np.array([-1.0, 0.0, -1.0, 0.0, 0.0, -1.0, -1.0])
@@ -285,6 +321,8 @@ class SimulatedRig(RigBase):
         found: dict[str, Any] = {"stage": self.stage, "force": self.force, "guard": self.guard}
         if self.camera is not None:
             found["camera"] = self.camera
+        if self.rotation is not None:
+            found["rotation"] = self.rotation
         return found
 
     def halt(self) -> None:

@@ -3,6 +3,7 @@ kept apart, faults, seeds."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,13 +15,14 @@ from micropush.errors import ConnectionFailed, HardwareError
 from micropush.hardware.block import SampleBlock
 from micropush.hardware.sim.rig import SimulatedRig
 from micropush.loader import load_experiment, resolve_profile
-from micropush.spec.profile import FaultSpec, GuardSpec
+from micropush.spec.profile import FaultSpec, GuardSpec, RotationStageSpec
 
 ROOT = Path(__file__).resolve().parents[3]
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 N = 3000
 GAP = 20e-6
 SPEED = 0.2e-3
+DEG = math.pi / 180
 
 
 class Tap:
@@ -240,3 +242,39 @@ def test_guard_site_device_without_configuration_is_refused(base: tuple[Any, Any
     rig = new_rig(base, guard=GuardSpec(site="device"))
     with rig, pytest.raises(HardwareError, match="not been configured"):
         rig.guard.tare(0.0, 0.05e-6)
+
+
+def test_the_rotation_stage_is_off_unless_enabled_and_turns_the_part(
+    base: tuple[Any, Any],
+) -> None:
+    plain = new_rig(base)
+    assert plain.rotation is None and "rotation" not in plain.capabilities
+    stage = RotationStageSpec.model_validate(
+        {"enabled": True, "axis": ["50 um", "0 um"], "resolution": "0.01 deg", "error": "0 deg"}
+    )
+    tap = Tap()
+    rig = new_rig(base, tap=tap, rotation_stage=stage)
+    assert "rotation" in rig.capabilities and "rotation" in rig.devices()
+    with rig:
+        rig.read(10)
+        duration = rig.rotation.rotate(3.004 * DEG)  # to its 0.01 deg steps: 3.00 deg
+        rig.read(10)
+    assert rig.rotation.angle() == pytest.approx(3.0 * DEG)
+    assert duration == pytest.approx(3.0 * DEG / stage.speed)
+    pose = tap.channel("pose_workpiece")
+    before, after = pose[0], pose[-1]
+    c, s = math.cos(3.0 * DEG), math.sin(3.0 * DEG)
+    axis = np.array([50e-6, 0.0])
+    expected = np.array([[c, -s], [s, c]]) @ (before[:2] - axis) + axis
+    np.testing.assert_allclose(after[:2], expected, atol=1e-12)
+    assert after[2] - before[2] == pytest.approx(3.0 * DEG)
+
+
+def test_the_rotation_stage_refuses_to_turn_under_a_touching_tip(base: tuple[Any, Any]) -> None:
+    rig = new_rig(base, rotation_stage=RotationStageSpec(enabled=True))
+    with rig:
+        x, y = rig.stage.position()
+        rig.stage.move((x, y + 2 * GAP), SPEED)
+        rig.read(round(2.5 * GAP / SPEED * rig.sample_rate_Hz))
+        with pytest.raises(HardwareError, match=r"rotation stage: .*touches a part"):
+            rig.rotation.rotate(0.01)
