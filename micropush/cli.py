@@ -547,6 +547,13 @@ def _reproduce_arguments(parser: argparse.ArgumentParser) -> None:
         help="zesch: write PNG plots like the paper's Fig. 5, 7, 8 and 9 into DIR",
     )
     parser.add_argument(
+        "--only",
+        metavar="FIGURES",
+        default=None,
+        help="zesch: only these figures, comma-separated (orient, central, straight, align, "
+        "parts); each comes out as the whole reproduction gives it",
+    )
+    parser.add_argument(
         "--conditions",
         nargs="*",
         default=None,
@@ -572,7 +579,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _reproduce_zesch(args: argparse.Namespace) -> int:
-    from micropush.bench.zesch import PAPER, reproduce_zesch
+    from micropush.bench.zesch import FIGURES, reproduce_zesch, zesch_rows
 
     if args.runs < 2:
         raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 2 runs"))
@@ -580,110 +587,30 @@ def _reproduce_zesch(args: argparse.Namespace) -> int:
         raise ConfigError(Issue("command line", 0, 0, "--jobs", "expected at least 1 job"))
     if args.conditions is not None:
         return _reproduce_conditions(args)
+    only = None
+    if args.only is not None:
+        only = [name.strip() for name in args.only.split(",") if name.strip()]
+        unknown = [name for name in only if name not in FIGURES]
+        if unknown or not only:
+            raise ConfigError(
+                Issue(
+                    "command line",
+                    0,
+                    0,
+                    "--only",
+                    f"unknown figure {', '.join(unknown) or '(none)'}; expected some of: "
+                    f"{', '.join(FIGURES)}",
+                )
+            )
     rep = reproduce_zesch(
         runs=args.runs,
         progress=lambda s: print(f"running: {s}", file=sys.stderr),
         jobs=args.jobs,
         traces=min(5, args.runs) if args.plots else 0,
+        only=only,
     )
     r = rep.figures
-    rows: list[tuple[str, str, str, str]] = []
-    for p, m in zip(
-        r["orient_table1"]["paper_algorithm"], r["orient_table1"]["micropush"], strict=True
-    ):
-        rows.append(
-            (
-                f"Table 1, alpha {p['alpha_deg']:g} deg: final theta (deg)",
-                "larger alpha, nearer 0",
-                f"{p['theta_f_mean_deg']:.2f} +- {p['theta_f_sd_deg']:.2f}",
-                f"{m['theta_f_mean_deg']:.2f} +- {m['theta_f_sd_deg']:.2f}",
-            )
-        )
-    rows.append(
-        (
-            "central push 500 um: sd of theta (deg)",
-            str(PAPER["central_spread_deg"]),
-            f"{r['central_push_spread_deg']:.2f}",
-            "-",
-        )
-    )
-    sp, sm = r["straight_push"]["paper_algorithm"], r["straight_push"]["micropush"]
-    ps = PAPER["straight_push"]
-    rows += [
-        (
-            "straight push: success",
-            f"about {ps['success_rate']:.0%}",
-            f"{sp['success_rate']:.0%}",
-            f"{sm['success_rate']:.0%}",
-        ),
-        (
-            "straight push: y error p95 (um)",
-            f"{ps['error_um']:g}",
-            f"{sp['error_um_p95']:.1f}",
-            f"{sm['error_um_p95']:.1f}",
-        ),
-        (
-            "straight push: theta error p95 (deg)",
-            f"{ps['error_deg']:g}",
-            f"{sp['error_deg_p95']:.2f}",
-            f"{sm['error_deg_p95']:.2f}",
-        ),
-    ]
-    sr = r["straight_push"]["micropush_rotation_stage"]
-    rows += [
-        ("straight push, rotation stage: success", "-", "-", f"{sr['success_rate']:.0%}"),
-        (
-            "straight push, rotation stage: p95 (um, deg)",
-            "-",
-            "-",
-            f"{sr['error_um_p95']:.1f}, {sr['error_deg_p95']:.2f}",
-        ),
-    ]
-    ap, am, pa = r["align"]["paper_algorithm"], r["align"]["micropush"], PAPER["align"]
-    rows += [
-        (
-            "align: succeeded",
-            "-",
-            f"{ap['succeeded']} of {ap['runs']}",
-            f"{am['succeeded']} of {am['runs']}",
-        ),
-        (
-            "align: spread of the edge (um)",
-            f"{pa['spread_um']:g}",
-            f"{ap['spread_um']:.2f}",
-            f"{am['spread_um']:.3f}",
-        ),
-        (
-            "align: spread of theta (deg)",
-            f"{pa['spread_deg']:g}",
-            f"{ap['spread_deg']:.3f}",
-            f"{am['spread_deg']:.4f}",
-        ),
-        (
-            "align: reference displaced, max (um)",
-            "-",
-            f"{ap['reference_displacement_um_max']:.1f}",
-            f"{am['reference_displacement_um_max']:.2f}",
-        ),
-    ]
-    for name, part in r["parts"].items():
-        pp, pm = part["paper_algorithm"], part["micropush"]
-        rows.append(
-            (
-                f"straight push, {name.replace('_', ' ')} um: success",
-                "-",
-                f"{pp['success_rate']:.0%}",
-                f"{pm['success_rate']:.0%}",
-            )
-        )
-        rows.append(
-            (
-                f"straight push, {name.replace('_', ' ')} um: p95 (um, deg)",
-                "-",
-                f"{pp['error_um_p95']:.1f}, {pp['error_deg_p95']:.2f}",
-                f"{pm['error_um_p95']:.1f}, {pm['error_deg_p95']:.2f}",
-            )
-        )
+    rows = zesch_rows(r)
     width = max(len(row[0]) for row in rows)
     print(f"{'figure':<{width}}  {'paper':>22}  {'paper algorithm':>16}  {'micropush':>16}")
     for name, paper, alg, own in rows:

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "FIGURES",
     "PAPER",
     "Job",
     "Reproduction",
@@ -52,6 +53,7 @@ __all__ = [
     "reproduce_conditions",
     "reproduce_zesch",
     "run_all",
+    "zesch_rows",
 ]
 
 #: The paper's figures (pushing paper, sec. 4 and 5).
@@ -426,43 +428,70 @@ class Reproduction:
     finals_deg: dict[tuple[Any, ...], list[float]] = field(default_factory=dict)
 
 
+#: The figures, by the name ``--only`` takes, with the keys they fill.
+FIGURES: dict[str, tuple[str, ...]] = {
+    "orient": ("orient_table1",),
+    "central": ("central_push_spread_deg",),
+    "straight": ("straight_push",),
+    "align": ("align",),
+    "parts": ("parts",),
+}
+
+
+def _figures(grouped: dict[tuple[Any, ...], list[Run]], which: Iterable[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    chosen = set(which)
+    if "straight" in chosen:
+        out["straight_push"] = {
+            "paper_algorithm": _straight(grouped[("straight", "straight_push_paper")]),
+            "micropush": _straight(grouped[("straight", "straight_push")]),
+            "micropush_rotation_stage": _straight(grouped[("straight", "straight_push_rotary")]),
+        }
+    if "align" in chosen:
+        out["align"] = {
+            "paper_algorithm": _align(grouped[("align", "align_paper")]),
+            "micropush": _align(grouped[("align", "align")]),
+        }
+    if "orient" in chosen:
+        out["orient_table1"] = {
+            "paper_algorithm": _orient_rows(grouped, "orient_paper"),
+            "micropush": _orient_rows(grouped, "orient"),
+        }
+    if "central" in chosen:
+        finals = [math.degrees(r.pose[2]) for r in grouped[("central",)]]
+        out["central_push_spread_deg"] = _sd(finals)
+    if "parts" in chosen:
+        out["parts"] = {
+            name: {
+                "paper_algorithm": _straight(grouped[("parts", name, "straight_push_paper")]),
+                "micropush": _straight(grouped[("parts", name, "straight_push")]),
+            }
+            for name in PARTS
+        }
+    return out
+
+
 def reproduce_zesch(
     runs: int = 50,
     progress: Callable[[str], None] | None = None,
     jobs: int = 1,
     traces: int = 0,
+    only: Iterable[str] | None = None,
 ) -> Reproduction:
-    """Every figure over ``runs`` seeds (see the module docstring), the runs shared
-    among ``jobs`` processes, the first ``traces`` of each figure traced."""
+    """Every figure (or those of ``only``, names of :data:`FIGURES`) over ``runs`` seeds
+    (see the module docstring), the runs shared among ``jobs`` processes, the first
+    ``traces`` of each figure traced. Each run is seeded on its own, so a figure comes
+    out the same whichever others run with it."""
     say = progress or (lambda _: None)
-    todo = figure_jobs(runs, traces)
+    which = list(FIGURES) if only is None else list(only)
+    todo = [job for job in figure_jobs(runs, traces) if job.group[0] in which]
     say(f"{len(todo)} runs in {jobs} process(es)")
     made = run_all(todo, jobs, say)
     grouped: dict[tuple[Any, ...], list[Run]] = {}
     for job, run in zip(todo, made, strict=True):
         grouped.setdefault(job.group, []).append(run)
     figures = {
-        "straight_push": {
-            "paper_algorithm": _straight(grouped[("straight", "straight_push_paper")]),
-            "micropush": _straight(grouped[("straight", "straight_push")]),
-            "micropush_rotation_stage": _straight(grouped[("straight", "straight_push_rotary")]),
-        },
-        "align": {
-            "paper_algorithm": _align(grouped[("align", "align_paper")]),
-            "micropush": _align(grouped[("align", "align")]),
-        },
-        "orient_table1": {
-            "paper_algorithm": _orient_rows(grouped, "orient_paper"),
-            "micropush": _orient_rows(grouped, "orient"),
-        },
-        "central_push_spread_deg": _sd([math.degrees(r.pose[2]) for r in grouped[("central",)]]),
-        "parts": {
-            name: {
-                "paper_algorithm": _straight(grouped[("parts", name, "straight_push_paper")]),
-                "micropush": _straight(grouped[("parts", name, "straight_push")]),
-            }
-            for name in PARTS
-        },
+        **_figures(grouped, which),
         "runs_over_force_limit": sum(r.over_limit for r in made),
         "runs_over_force_limit_by_group": {
             " ".join(str(g) for g in group): n
@@ -476,3 +505,95 @@ def reproduce_zesch(
         {k: [r.trace for r in v if r.trace is not None] for k, v in grouped.items()},
         {k: [math.degrees(r.pose[2]) for r in v] for k, v in grouped.items()},
     )
+
+
+def _p95(s: dict[str, float]) -> str:
+    return f"{s['error_um_p95']:.1f}, {s['error_deg_p95']:.2f}"
+
+
+def zesch_rows(r: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    """The table of ``micropush reproduce zesch``: (figure, the paper's, the paper's
+    algorithm, micropush's) for each figure ``r`` holds."""
+    rows: list[tuple[str, str, str, str]] = []
+    if "orient_table1" in r:
+        table = r["orient_table1"]
+        for p, m in zip(table["paper_algorithm"], table["micropush"], strict=True):
+            rows.append(
+                (
+                    f"Table 1, alpha {p['alpha_deg']:g} deg: final theta (deg)",
+                    "larger alpha, nearer 0",
+                    f"{p['theta_f_mean_deg']:.2f} +- {p['theta_f_sd_deg']:.2f}",
+                    f"{m['theta_f_mean_deg']:.2f} +- {m['theta_f_sd_deg']:.2f}",
+                )
+            )
+    if "central_push_spread_deg" in r:
+        rows.append(
+            (
+                "central push 500 um: sd of theta (deg)",
+                str(PAPER["central_spread_deg"]),
+                f"{r['central_push_spread_deg']:.2f}",
+                "-",
+            )
+        )
+    if "straight_push" in r:
+        sp, sm = r["straight_push"]["paper_algorithm"], r["straight_push"]["micropush"]
+        sr = r["straight_push"]["micropush_rotation_stage"]
+        ps = PAPER["straight_push"]
+        rows += [
+            (
+                "straight push: success",
+                f"about {ps['success_rate']:.0%}",
+                f"{sp['success_rate']:.0%}",
+                f"{sm['success_rate']:.0%}",
+            ),
+            (
+                "straight push: y error p95 (um)",
+                f"{ps['error_um']:g}",
+                f"{sp['error_um_p95']:.1f}",
+                f"{sm['error_um_p95']:.1f}",
+            ),
+            (
+                "straight push: theta error p95 (deg)",
+                f"{ps['error_deg']:g}",
+                f"{sp['error_deg_p95']:.2f}",
+                f"{sm['error_deg_p95']:.2f}",
+            ),
+            ("straight push, rotation stage: success", "-", "-", f"{sr['success_rate']:.0%}"),
+            ("straight push, rotation stage: p95 (um, deg)", "-", "-", _p95(sr)),
+        ]
+    if "align" in r:
+        ap, am, pa = r["align"]["paper_algorithm"], r["align"]["micropush"], PAPER["align"]
+        rows += [
+            (
+                "align: succeeded",
+                "-",
+                f"{ap['succeeded']} of {ap['runs']}",
+                f"{am['succeeded']} of {am['runs']}",
+            ),
+            (
+                "align: spread of the edge (um)",
+                f"{pa['spread_um']:g}",
+                f"{ap['spread_um']:.2f}",
+                f"{am['spread_um']:.3f}",
+            ),
+            (
+                "align: spread of theta (deg)",
+                f"{pa['spread_deg']:g}",
+                f"{ap['spread_deg']:.3f}",
+                f"{am['spread_deg']:.4f}",
+            ),
+            (
+                "align: reference displaced, max (um)",
+                "-",
+                f"{ap['reference_displacement_um_max']:.1f}",
+                f"{am['reference_displacement_um_max']:.2f}",
+            ),
+        ]
+    for name, part in r.get("parts", {}).items():
+        pp, pm = part["paper_algorithm"], part["micropush"]
+        label = f"straight push, {name.replace('_', ' ')} um"
+        rows.append(
+            (f"{label}: success", "-", f"{pp['success_rate']:.0%}", f"{pm['success_rate']:.0%}")
+        )
+        rows.append((f"{label}: p95 (um, deg)", "-", _p95(pp), _p95(pm)))
+    return rows

@@ -7,6 +7,13 @@ methods (type checkers cannot see those). A guarded exit (``when:``) is a transi
 with a condition, and ``transitions`` takes the first of an event's transitions whose
 condition holds, in the order the file lists them. No timers run inside
 ``transitions``: timeouts are events the runtime feeds in like any other.
+
+A nested macro is its own flat machine, not a state of ``transitions``'
+``HierarchicalMachine``: each macro binds its own parameters and variables and ends in
+its own ``succeeded``/``failed``/``aborted``, which its caller sees as one event. The
+executor keeps one machine per scope on a stack; a hierarchical machine would put every
+macro's states in one namespace and leave the executor to map nested terminal states,
+scopes and timeouts back onto their callers, which the stack does directly.
 """
 
 from __future__ import annotations

@@ -58,6 +58,7 @@ from micropush.spec.expressions import (
     ExpressionError,
     PartView,
     PoseView,
+    TipView,
     evaluate,
 )
 from micropush.spec.machine import si_value
@@ -357,6 +358,7 @@ class Executor:
             "visits": scope.visits[scope.state],
             "edge": self.edge,
             "part": self.part,
+            "tip": TipView(math.inf if self.tip_friction is None else self.tip_friction),
         }
 
     def _holds(self, when: str, scope: Scope) -> bool:

@@ -13,6 +13,9 @@ Names an expression may use:
 * ``visits``: how many times the current state has been entered;
 * ``edge.x``, ``edge.y``, ``edge.theta``, ``edge.extent``, ``edge.touches``: the last
   edge a ``probe`` found (m, rad; NaN before one);
+* ``tip.friction``: the friction coefficient of the pusher tip on the part, as the
+  experiment's settings or the profile state it (inf where neither does): what keeps a
+  computed alpha inside the friction cone;
 * ``part.width``, ``part.height``, ``part.near_edge``: the workpiece's extent along x
   and y and the length of its near edge (the one facing the pusher), in its own frame
   (m): what a macro scales its offsets by to work on parts it was not written for;
@@ -46,6 +49,7 @@ __all__ = [
     "ExpressionError",
     "PartView",
     "PoseView",
+    "TipView",
     "check_expression",
     "evaluate",
     "free_names",
@@ -129,6 +133,14 @@ class PartView:
 
 
 @dataclass(frozen=True)
+class TipView:
+    """The pusher tip as an expression sees it: its friction coefficient on the part
+    (inf where the rig states none)."""
+
+    friction: float
+
+
+@dataclass(frozen=True)
 class EventView:
     """An outcome as an expression sees it: its type, time (s) and value."""
 
@@ -144,8 +156,10 @@ BUILTIN_SAMPLES: dict[str, object] = {
     "visits": 1,
     "edge": EdgeView(1e-4, -2.5e-4, 0.01, 3e-4, 3),
     "part": PartView(5e-4, 5e-4, 5e-4),
+    "tip": TipView(0.25),
 }
 _OBJECT_FIELDS = {
+    "tip": ("friction",),
     "part": ("width", "height", "near_edge"),
     "pose": ("x", "y", "theta"),
     "event": ("type", "t", "value"),
@@ -208,7 +222,7 @@ def _parse(text: str) -> ast.Expression:
         if isinstance(node, ast.Attribute):
             base = node.value
             if not isinstance(base, ast.Name) or base.id not in _OBJECT_FIELDS:
-                text = "only pose.*, event.*, edge.* and part.* have fields"
+                text = "only pose.*, event.*, edge.*, part.* and tip.* have fields"
                 raise ExpressionError(text, node.col_offset)
             if node.attr not in _OBJECT_FIELDS[base.id]:
                 fields = ", ".join(f"{base.id}.{f}" for f in _OBJECT_FIELDS[base.id])

@@ -90,3 +90,16 @@ def test_a_condition_changes_the_profile_and_the_scene() -> None:
     assert small.data["workpiece"]["shape"] == {
         "rectangle": {"width": "300.0 um", "height": "300.0 um"}
     }
+
+
+def test_only_some_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["reproduce", "zesch", "--only", "central", "--runs", "2", "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    r = json.loads(lines[-1])
+    assert "central_push_spread_deg" in r and "straight_push" not in r
+    assert lines[1].startswith("central push 500 um")
+    assert cli.main(["reproduce", "zesch", "--only", "central,bogus"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "command line: --only: unknown figure bogus; expected some of: orient, central, "
+        "straight, align, parts"
+    )
