@@ -83,4 +83,4 @@ limits:
   force: "20 uN"
 
 run:
-  use: align_paper
+  use: align

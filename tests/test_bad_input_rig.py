@@ -61,7 +61,8 @@ def test_a_field_of_another_kind(tmp_path: Path, capsys: pytest.CaptureFixture[s
         == [
             f"{path}:3:1: can: belongs to rt profiles, not to a simulated profile; a simulated "
             "profile has: baseline, block, camera, contacts, description, detectors, faults, "
-            "guard, kind, limits, name, pacing, pusher, runtime, sample_rate, sensor, stages"
+            "guard, kind, limits, name, pacing, pusher, rotation_stage, runtime, sample_rate, "
+            "sensor, stages"
         ]
     )
 

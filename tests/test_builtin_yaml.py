@@ -59,5 +59,11 @@ def test_simulated_profile_writes_out_every_default_but_the_detectors() -> None:
 def test_push_once_scene_is_the_default_scene() -> None:
     spec = load_any(ROOT / "experiments" / "push_once.yaml")[1]
     assert isinstance(spec, ExperimentSpec)
-    assert spec.scene == type(spec.scene)()
+    # the defaults written out, but for the support set it fixes (seed 7) where the
+    # default draws one from the run's seed
+    default = type(spec.scene)()
+    assert spec.scene.supports.seed == 7 and default.supports.seed is None
+    fixed = default.model_copy(update={"supports": spec.scene.supports})
+    assert spec.scene == fixed
+    assert spec.scene.supports.model_copy(update={"seed": None}) == default.supports
     assert spec.goal is not None and spec.goal.y == pytest.approx(300e-6)

@@ -14,6 +14,7 @@ from micropush.hardware.protocols import (
     DeviceGuard,
     ForceSensor,
     Rig,
+    RotationStage,
     Stage,
     check_supports,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "MoveStatus",
     "Rig",
     "RigBase",
+    "RotationStage",
     "SampleBlock",
     "Stage",
     "backend",

@@ -116,6 +116,7 @@ class MacroSpec(SpecModel):
                 "variables": data.get("variables") or {},
             }
         )
+        variables = template["variables"] if isinstance(template["variables"], dict) else {}
         params = data.get("parameters")
         params = params if isinstance(params, dict) else {}
         defaults = {
@@ -134,9 +135,8 @@ class MacroSpec(SpecModel):
                 "input": f"${name}",
             }
             for path, name in parameter_refs(template["states"])
-            if name not in params and name not in template["variables"]
+            if name not in params and name not in variables
         ]
-        variables = template["variables"] if isinstance(template["variables"], dict) else {}
         unvalued = {f"${k}" for k in params if k not in defaults}
         try:
             spec = handler(substitute(data, {**variables, **defaults}))

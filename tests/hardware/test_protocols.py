@@ -14,6 +14,7 @@ from micropush.hardware.protocols import (
     DeviceGuard,
     ForceSensor,
     Rig,
+    RotationStage,
     Stage,
     check_supports,
     protocol_members,
@@ -52,6 +53,7 @@ def test_members() -> None:
     assert protocol_members(Camera) == {"frame_rate_Hz"}
     assert protocol_members(DeviceGuard) == {"latency_s", "configure", "tare", "move_until"}
     assert protocol_members(Device) == {"name", "connect"}
+    assert protocol_members(RotationStage) == {"axis_xy", "angle", "rotate"}
     assert {
         "open",
         "close",
@@ -60,12 +62,13 @@ def test_members() -> None:
         "force",
         "camera",
         "guard",
+        "rotation",
         "capabilities",
         "guard_site",
         "samples",
         "time",
     } <= protocol_members(Rig)
-    assert CAPABILITIES == ("stage", "force", "camera", "device_guard")
+    assert CAPABILITIES == ("stage", "force", "camera", "rotation", "device_guard")
     with pytest.raises(TypeError):
         protocol_members(int)
 

@@ -17,7 +17,9 @@ import pytest
 def test_it_reaches_the_goal(
     micropush_lab, part_at, macro: str, theta0: float, um: float, deg: float
 ) -> None:  # type: ignore[no-untyped-def]
-    run = micropush_lab.run_macro(macro, with_={"goal_y": "400 um"}, seed=3, **part_at(theta0))
+    # the paper's tip (as in zesch_straight_push): side pushes at 30 deg inside its cone
+    start = part_at(theta0, tip_friction=0.8)
+    run = micropush_lab.run_macro(macro, with_={"goal_y": "400 um"}, seed=3, **start)
     assert run.status == "succeeded", run.reason
     _, y, theta = run.final_pose_true
     assert abs(y - 400e-6) <= um * 1e-6
