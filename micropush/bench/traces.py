@@ -317,7 +317,9 @@ def _experiment(cond: Condition, scene: str, seed: int) -> dict[str, Any]:
     return out
 
 
-def _profile(base: Any, cond: Condition) -> Any:
+def condition_profile(base: Any, cond: Condition) -> Any:
+    """The profile ``base`` at the condition: its cantilever's stiffness, its sensor's
+    noise and drift."""
     p = base.model_copy(deep=True)
     p.pusher.stiffness = cond.stiffness
     p.sensor.noise_rms *= cond.noise
@@ -473,7 +475,9 @@ def _label(trace: RunTrace, truth: dict[str, np.ndarray]) -> None:
 
 def run_trace(base_profile: Any, cond: Condition, scene: str, seed: int) -> RunTrace:
     """One labelled run of ``scene`` under ``cond`` (see the module docstring)."""
-    return _run(_experiment(cond, scene, seed), _profile(base_profile, cond), seed, cond, scene)
+    return _run(
+        _experiment(cond, scene, seed), condition_profile(base_profile, cond), seed, cond, scene
+    )
 
 
 #: Longest leg of a free-air run, m: its legs stay within the stages' 5 mm of travel.
@@ -516,7 +520,7 @@ def free_air_trace(base_profile: Any, cond: Condition, seed: int, seconds: float
     """Moves back and forth through free air, 2 mm from the part, at the condition's
     speed for ``seconds`` (:func:`free_air_experiment`)."""
     experiment = free_air_experiment(cond, seed, seconds)
-    return _run(experiment, _profile(base_profile, cond), seed, cond, "free_air")
+    return _run(experiment, condition_profile(base_profile, cond), seed, cond, "free_air")
 
 
 #: The settings of a detector that can change a bench run: none of its events ends a

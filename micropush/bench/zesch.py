@@ -166,7 +166,9 @@ def _run(job: Job) -> Run:
         out = Path(tmp) / "run"
         profile = resolve_profile(spec.profile)
         if job.condition is not None:
-            profile = _conditioned_profile(profile, job.condition)
+            from micropush.bench.traces import condition_profile
+
+            profile = condition_profile(profile, job.condition)
         if job.rotation_stage:
             stage = profile.rotation_stage.model_copy(update={"enabled": True})
             profile = profile.model_copy(update={"rotation_stage": stage})
@@ -210,15 +212,6 @@ def _part(data: dict[str, Any], name: str) -> dict[str, Any]:
     limit = float(data["limits"]["force"].split()[0])
     out["limits"] = {**data["limits"], "force": f"{limit * max(1.0, area)} uN"}
     return out
-
-
-def _conditioned_profile(profile: Any, cond: Any) -> Any:
-    """The profile at a detector bench condition: its cantilever, noise and drift."""
-    p = profile.model_copy(deep=True)
-    p.pusher.stiffness = cond.stiffness
-    p.sensor.noise_rms *= cond.noise
-    p.sensor.offset_drift *= cond.drift
-    return p
 
 
 def _conditioned(data: dict[str, Any], cond: Any, macro: str) -> dict[str, Any]:

@@ -12,16 +12,21 @@ from micropush.report import read_truth
 APOTHEM = 530e-6 * math.sqrt(3) / 2
 
 
-def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
-    reference = {
+def _reference(supports_seed: int) -> dict[str, object]:
+    """The movable hexagon R, its flat near edge 100 um beyond the block's far edge."""
+    return {
         "kind": "part",
         "name": "reference",
         "shape": {"regular": {"sides": 6, "side": "530 um"}},
         "pose": {"x": "0 um", "y": f"{(350e-6 + APOTHEM) * 1e6:.3f} um", "theta": "0 deg"},
         "weight": "6.3 uN",
-        "supports": {"seed": 7},
+        "supports": {"seed": supports_seed},
         "friction": {"adhesion": "33 uN"},
     }
+
+
+def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> None:  # type: ignore[no-untyped-def]
+    reference = _reference(7)
     run = micropush_lab.run_macro("align_paper", seed=1, **part_at(4.0, objects=[reference]))
     assert run.status == "succeeded", run.reason
     ref = read_truth(run.path)["pose_reference"]
@@ -37,15 +42,7 @@ def test_the_part_ends_flat_against_the_reference(micropush_lab, part_at) -> Non
 def test_micropush_align_lays_the_part_flat_without_moving_the_reference(  # type: ignore[no-untyped-def]
     micropush_lab, part_at
 ) -> None:
-    reference = {
-        "kind": "part",
-        "name": "reference",
-        "shape": {"regular": {"sides": 6, "side": "530 um"}},
-        "pose": {"x": "0 um", "y": f"{(350e-6 + APOTHEM) * 1e6:.3f} um", "theta": "0 deg"},
-        "weight": "6.3 uN",
-        "supports": {"seed": 11},
-        "friction": {"adhesion": "33 uN"},
-    }
+    reference = _reference(11)
     keywords = part_at(-7.0, objects=[reference], supports_seed=None)
     run = micropush_lab.run_macro("align", seed=5, **keywords)
     assert run.status == "succeeded", run.reason
