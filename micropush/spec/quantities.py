@@ -5,6 +5,7 @@ All lengths are in metres after validation (see :mod:`micropush.units`).
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
 from pydantic import AfterValidator, Field, PlainValidator, ValidationInfo, WithJsonSchema
@@ -47,7 +48,13 @@ def _scalar(value: object, info: ValidationInfo) -> str | float:
     if isinstance(value, str):
         return value
     if isinstance(value, int | float) and not isinstance(value, bool):
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise PydanticCustomError("scalar", "expected a number of at most 1e308") from None
+        if not math.isfinite(number):
+            raise PydanticCustomError("scalar", "expected a finite number")
+        return number
     raise PydanticCustomError("scalar", "expected a string or a number")
 
 

@@ -298,3 +298,10 @@ def test_json_dump_round_trips() -> None:
         assert type(spec).model_validate(spec.model_dump(mode="json")) == spec
         again = type(spec).model_validate(spec.model_dump(), context=SI_CONTEXT)
         assert again == spec
+
+
+def test_a_huge_plain_number_is_a_located_error_not_an_overflow() -> None:
+    data = {**_MACRO, "variables": {"n": 10**400}}
+    [(loc, msg)] = _errors(MacroSpec, data)
+    assert loc == ("variables", "n")
+    assert msg == "expected a number of at most 1e308"
