@@ -34,6 +34,7 @@ from micropush.spec.capabilities import (
     press_problems,
     required_capabilities,
     settings_problems,
+    start_problems,
 )
 from micropush.spec.experiment import ExperimentSpec, RunUseSpec
 from micropush.spec.machine import MachineSpec
@@ -594,6 +595,7 @@ def _check_capabilities(
         if cap not in has
     ]
     issues += [doc.issue(path, text) for path, text in settings_problems(spec, profile)]
+    issues += [doc.issue(path, text) for path, text in start_problems(spec, profile)]
     cone = cone_problems(spec, profile, lambda name: macros[name])
     cone += press_problems(spec, profile, lambda name: macros[name])
     issues += [doc.issue(path, text) for path, text in cone]

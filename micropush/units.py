@@ -15,6 +15,7 @@ from values that are already SI, e.g. a re-read ``model_dump()``.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -142,37 +143,55 @@ def parse_quantity(value: object, dimension: Dimension) -> float:
     """Convert ``value`` (a string like ``"500 um"``) to a float in SI units.
 
     Raises :class:`UnitError` (without a field name) with a short message saying
-    what was expected.
+    what was expected. Readings are remembered, refusals too: files repeat the same few
+    quantities (a macro is bound again for each use, a parameter's value is tried
+    against each dimension), and pint takes about half a millisecond a text.
     """
-    kind = DIMENSIONS[dimension]
-    wanted = f'{kind.noun} with a unit, e.g. "{kind.example}"'
     if not isinstance(value, str):
-        raise UnitError(f"expected {wanted}")
+        kind = DIMENSIONS[dimension]
+        raise UnitError(f'expected {kind.noun} with a unit, e.g. "{kind.example}"')
+    result = _convert(value, dimension)
+    if isinstance(result, str):
+        raise UnitError(result)
+    return result
+
+
+@functools.lru_cache(maxsize=4096)
+def _read(value: str) -> pint.Quantity | str:
+    """pint's reading of ``value``, or why there is none (to follow "expected ...")."""
     if len(value) > MAX_QUANTITY_CHARS:
-        raise UnitError(f"expected {wanted}; got {len(value)} characters")
+        return f"; got {len(value)} characters"
     if _NUMERIC_POWER.search(value):
-        raise UnitError(f'expected {wanted}; "{value}" raises a number to a power')
+        return f'; "{value}" raises a number to a power'
     text = _SQRT.sub(r"(\1)**0.5", value.strip().replace("µ", "u").replace("μ", "u"))
     if not text:
-        raise UnitError(f"expected {wanted}")
+        return ""
     try:
         q = ureg.Quantity(text)
     except Exception:  # pint raises many unrelated types on bad input
-        raise UnitError(f'expected {wanted}; cannot read "{value}"') from None
-    if not isinstance(q, pint.Quantity):
-        raise UnitError(f"expected {wanted}")
-    if q.unitless:
-        raise UnitError(f"expected {wanted}")
+        return f'; cannot read "{value}"'
+    if not isinstance(q, pint.Quantity) or q.unitless:
+        return ""
+    return q
+
+
+@functools.lru_cache(maxsize=4096)
+def _convert(value: str, dimension: Dimension) -> float | str:
+    """``value`` in SI units as ``dimension``, or the message refusing it."""
+    kind = DIMENSIONS[dimension]
+    q = _read(value)
+    if isinstance(q, str):
+        return f'expected {kind.noun} with a unit, e.g. "{kind.example}"{q}'
     is_angle = _is_angle(q)
     if dimension == "angle" and is_angle:
         ok = True
     else:
         ok = not is_angle and q.dimensionality == _dimensionality_of(dimension)
     if not ok:
-        raise UnitError(f'expected {kind.noun} (e.g. "{kind.example}"), got {_describe(q)}')
+        return f'expected {kind.noun} (e.g. "{kind.example}"), got {_describe(q)}'
     magnitude = float(q.to(kind.si).magnitude)
     if not math.isfinite(magnitude):
-        raise UnitError(f"expected a finite {kind.noun.split(' ', 1)[1]}")
+        return f"expected a finite {kind.noun.split(' ', 1)[1]}"
     # Unit conversion multiplies by inexact factors (100 um -> 9.999999999999999e-05);
     # 15 significant digits drop that noise and keep everything a user can write.
     return float(f"{magnitude:.15g}")

@@ -161,3 +161,42 @@ def test_an_experiment_needing_a_camera_the_profile_lacks(
     line = capsys.readouterr().err.strip()
     assert "goal: the goal (judged on the camera's pose estimate) needs the 'camera'" in line
     assert not (tmp_path / "run2").exists()
+
+
+def test_a_tip_start_the_stages_cannot_reach(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    small = profile(
+        tmp_path,
+        SIMULATED.replace("name: simulated", "name: small").replace(
+            'travel: ["-5 mm", "5 mm"]', 'travel: ["-1 mm", "1 mm"]'
+        ),
+        "small.yaml",
+    )
+    experiment = tmp_path / "e.yaml"
+    text = (ROOT / "experiments" / "push_once.yaml").read_text()
+    text = text.replace("profile: simulated", "profile: small.yaml")
+    experiment.write_text(
+        text.replace('pusher_start: ["0 um", "-600 um"]', 'pusher_start: ["0 um", "-1.5 mm"]')
+    )
+    validated, ran = both(small, capsys, experiment)
+    n = line_of(experiment, "pusher_start")
+    assert validated == ran
+    assert validated == [
+        f"{experiment}:{n}:26: scene.pusher_start[1]: expected -1000 to 1000 um (the travel "
+        "of stage axis y in profile 'small'), got -1500 um"
+    ]
+
+
+def test_friction_jumps_too_fast_to_be_jumps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    experiment = tmp_path / "e.yaml"
+    text = (ROOT / "experiments" / "push_once.yaml").read_text()
+    experiment.write_text(text.replace('jump_rate: "0.12 Hz"', 'jump_rate: "1 kHz"'))
+    assert main(["validate", str(experiment)]) == 2
+    (line,) = capsys.readouterr().out.splitlines()
+    n = line_of(experiment, "jump_rate")
+    assert line == (
+        f"{experiment}:{n}:16: scene.field.jump_rate: expected at most 100 Hz, got 1000 Hz"
+    )

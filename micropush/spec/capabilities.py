@@ -30,6 +30,7 @@ __all__ = [
     "press_problems",
     "required_capabilities",
     "settings_problems",
+    "start_problems",
 ]
 
 #: The capabilities each action kind uses.
@@ -193,6 +194,26 @@ def settings_problems(experiment: Any, profile: Any) -> list[tuple[Path, str]]:
                     ("settings", name),
                     f"expected {lo:g} to {hi:g} (profile {profile.name!r} allows that "
                     f"range), got {value:g}",
+                )
+            )
+    return out
+
+
+def start_problems(experiment: Any, profile: Any) -> list[tuple[Path, str]]:
+    """The simulated tip's start (``scene.pusher_start``, m) where the profile's stages
+    cannot reach, as (data path, what is wrong); nothing for a real rig's profile, whose
+    tip starts wherever it is."""
+    if getattr(profile, "kind", None) != "simulated":
+        return []
+    out: list[tuple[Path, str]] = []
+    for i, (name, value) in enumerate(zip("xy", experiment.scene.pusher_start, strict=True)):
+        lo, hi = getattr(profile.stages, name).travel
+        if not lo <= value <= hi:
+            out.append(
+                (
+                    ("scene", "pusher_start", i),
+                    f"expected {lo * 1e6:g} to {hi * 1e6:g} um (the travel of stage axis "
+                    f"{name} in profile {profile.name!r}), got {value * 1e6:g} um",
                 )
             )
     return out

@@ -41,6 +41,8 @@ class SupportPointSpec(SpecModel):
 #: point is one more contact in the 10 kHz loop, a mode one more term of the field).
 MAX_SUPPORTS = 1000
 MAX_MODES = 256
+#: Fastest friction jumps (Hz): the world draws its jumps for an hour ahead.
+MAX_JUMP_RATE_HZ = 100.0
 
 
 class SupportsSpec(SpecModel):
@@ -89,7 +91,8 @@ class FieldSpec(SpecModel):
     A smooth random field of ``modes`` Fourier modes with relative standard
     deviation ``variation`` and ``correlation_length`` (m), drifting over
     ``drift_time`` (s); sudden jumps of relative size ``jump_size`` occur at
-    ``jump_rate`` (Hz). A fine static component of relative spread ``roughness`` and
+    ``jump_rate`` (Hz, at most :data:`MAX_JUMP_RATE_HZ`: faster, they are noise, not
+    jumps). A fine static component of relative spread ``roughness`` and
     length ``roughness_length`` (m) stands for the rough back side of the part.
     """
 
@@ -101,6 +104,15 @@ class FieldSpec(SpecModel):
     jump_size: Annotated[float, Field(ge=0)] = 0.5
     roughness: Annotated[float, Field(ge=0)] = 0.2
     roughness_length: Annotated[Length, Field(gt=0)] = "5 um"
+
+    @field_validator("jump_rate")
+    @classmethod
+    def _jumps_not_noise(cls, value: float) -> float:
+        if value > MAX_JUMP_RATE_HZ:
+            raise PydanticCustomError(
+                "jump_rate", f"expected at most {MAX_JUMP_RATE_HZ:g} Hz, got {value:g} Hz"
+            )
+        return value
 
 
 class WallSpec(SpecModel):
