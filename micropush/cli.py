@@ -29,6 +29,9 @@ Handler = Callable[[argparse.Namespace], int]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_INTERNAL = 0, 1, 2, 3
 
+#: The experiment ``micropush run`` is shown with, whose scene checks play.
+DEFAULT_EXPERIMENT = "push_once"
+
 
 # ---------------------------------------------------------------- validate
 
@@ -699,6 +702,65 @@ def _finite(value: object) -> object:
     return value
 
 
+# ---------------------------------------------------------------- profiles
+
+
+def _profiles_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="one JSON object per profile")
+
+
+def _profiles(args: argparse.Namespace) -> int:
+    """List the built-in hardware profiles: kind, how the rig is reached, capabilities."""
+    from micropush.loader import resolve_profile
+    from micropush.resources import builtin_names
+
+    for name in builtin_names("hardware_profiles"):
+        p = resolve_profile(name)
+        caps = sorted(p.capabilities())
+        about = " ".join(p.description.split())
+        row = {
+            "name": p.name,
+            "kind": p.kind,
+            "link": p.link(),
+            "guard": p.guard.site,
+            "sample_rate_Hz": p.sample_rate,
+            "capabilities": caps,
+            "description": about,
+        }
+        if args.json:
+            print(json.dumps(row))
+            continue
+        print(f"{p.name} ({p.kind}): {p.link()}; guards on the {p.guard.site}")
+        print(f"  capabilities: {', '.join(caps)}")
+        if about:
+            print(f"  {about}")
+    return EXIT_OK
+
+
+def _check_profile_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("profile", metavar="PROFILE", help="built-in profile name or file")
+    parser.add_argument(
+        "--experiment",
+        metavar="FILE",
+        default=None,
+        help="the scene a simulated rig plays (default: the default experiment's)",
+    )
+
+
+def _check_profile(args: argparse.Namespace) -> int:
+    """Reach a profile's rig: identify each device, read each sensor, report what it found."""
+    from micropush.loader import load_experiment, resolve_profile
+    from micropush.resources import builtin_file
+    from micropush.runtime.check import check_profile
+
+    profile = resolve_profile(args.profile)
+    source = args.experiment or builtin_file("experiments", DEFAULT_EXPERIMENT)
+    report = check_profile(profile, load_experiment(source))
+    for line in report.lines():
+        print(line)
+    return EXIT_OK if report.ok else EXIT_ERROR
+
+
 # ---------------------------------------------------------------- registry
 
 #: Subcommand name → (add its arguments, run it). The handler's docstring is its help.
@@ -711,6 +773,8 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "graph": (_graph_arguments, _graph),
     "reproduce": (_reproduce_arguments, _reproduce),
     "plot": (_plot_arguments, _plot),
+    "profiles": (_profiles_arguments, _profiles),
+    "check-profile": (_check_profile_arguments, _check_profile),
 }
 
 
@@ -760,6 +824,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (``| head``): nothing more to say to it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except Exception as e:
         if args.debug:
             traceback.print_exc()

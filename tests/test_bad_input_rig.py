@@ -200,3 +200,20 @@ def test_friction_jumps_too_fast_to_be_jumps(
     assert line == (
         f"{experiment}:{n}:16: scene.field.jump_rate: expected at most 100 Hz, got 1000 Hz"
     )
+
+
+def test_a_sensor_bandwidth_the_sample_rate_cannot_carry(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = profile(tmp_path, SIMULATED.replace('sample_rate: "10 kHz"', 'sample_rate: "1 kHz"'))
+    path.write_text(path.read_text().replace('latency: "0.1 ms"', 'latency: "1 ms"'))
+    validated, ran = both(path, capsys)
+    n = line_of(path, 'bandwidth: "2 kHz"')
+    assert (
+        validated
+        == ran
+        == [
+            f"{path}:{n}:14: sensor.bandwidth: 2000 Hz is not below half the sample rate (500 Hz): "
+            "the sampled chain cannot have it; expected a lower bandwidth or a higher sample_rate"
+        ]
+    )

@@ -42,14 +42,18 @@ __all__ = [
     "ContactsSpec",
     "FaultSpec",
     "GuardSpec",
+    "HeartbeatSpec",
     "PiControllerSpec",
     "PiProfileSpec",
     "ProfileSpec",
     "PusherSpec",
     "RotationStageSpec",
     "RtProfileSpec",
+    "RtSensorSpec",
+    "RtVisionSpec",
     "RunPolicySpec",
     "SensorSpec",
+    "SimulatedForceSpec",
     "SimulatedProfileSpec",
     "StageAxisSpec",
     "StagesSpec",
@@ -181,6 +185,10 @@ class ProfileSpec(SpecModel):
         """The settings an experiment may give (``settings:``), each with its allowed
         range: none on a rig whose profile states no such physics."""
         return {}
+
+    def link(self) -> str:
+        """Where the rig is reached, in a few words (``embedded``, ``tcp host:port`` ...)."""
+        return "embedded"
 
     def tip_friction(self) -> float | None:
         """The tip/part friction coefficient µ_c the profile states, if it states one."""
@@ -385,6 +393,27 @@ class SimulatedProfileSpec(ProfileSpec):
 
     KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "device_guard"})
 
+    @model_validator(mode="after")
+    def _sensor_below_nyquist(self) -> Self:
+        nyquist = 0.5 * self.sample_rate
+        if not self.sensor.bandwidth < nyquist:
+            raise ValidationError.from_exception_data(
+                type(self).__name__,
+                [
+                    {
+                        "type": PydanticCustomError(
+                            "nyquist",
+                            f"{self.sensor.bandwidth:g} Hz is not below half the sample rate "
+                            f"({nyquist:g} Hz): the sampled chain cannot have it; expected a "
+                            "lower bandwidth or a higher sample_rate",
+                        ),
+                        "loc": ("sensor", "bandwidth"),
+                        "input": self.sensor.bandwidth,
+                    }
+                ],
+            )
+        return self
+
     def capabilities(self) -> frozenset[str]:
         extra = {"camera"} if self.camera is not None else set()
         if self.rotation_stage.enabled:
@@ -409,7 +438,9 @@ class SimulatedProfileSpec(ProfileSpec):
 
 class PiControllerSpec(SpecModel):
     """How to reach a PI GCS2 controller: over ``tcp`` (``host``, ``port``) or ``serial``
-    (``device``, ``baudrate``); ``timeout`` (s) for each answer."""
+    (``device``, a port name or a pyserial URL, at ``baudrate``); ``timeout`` (s) for
+    each answer. ``servo_rate`` (Hz) is the controller's servo cycle, which its data
+    recorder divides down to the profile's ``sample_rate``."""
 
     interface: Literal["tcp", "serial"] = "tcp"
     host: str = "127.0.0.1"
@@ -417,6 +448,7 @@ class PiControllerSpec(SpecModel):
     device: str = "/dev/ttyUSB0"
     baudrate: Annotated[int, Field(gt=0)] = 115200
     timeout: PositiveTime = "1 s"
+    servo_rate: PositiveFrequency = "10 kHz"
 
 
 class PiAxesSpec(SpecModel):
@@ -426,15 +458,111 @@ class PiAxesSpec(SpecModel):
     y: str = "2"
 
 
+class SimulatedForceSpec(SpecModel):
+    """A simulated force sensor for a rig whose stages are real: a cantilever and the
+    experiment's scene on the host, its tip following the stage positions the
+    controller records. Until a lab's sensor is wired in, this is where force comes
+    from; every field means what it means in a simulated profile."""
+
+    kind: Literal["simulated"] = "simulated"
+    pusher: PusherSpec = Field(default_factory=PusherSpec)
+    sensor: SensorSpec = Field(default_factory=SensorSpec)
+    contacts: ContactsSpec = Field(default_factory=ContactsSpec)
+    camera: CameraSpec | None = Field(default_factory=CameraSpec)
+
+
 class PiProfileSpec(ProfileSpec):
-    """PI piezo stages driven over GCS2; guarded moves stop on the host."""
+    """PI piezo stages driven over GCS2; guarded moves stop on the host.
+
+    The controller records both axes' actual positions at ``sample_rate`` (its data
+    recorder); ``force`` says where the force comes from.
+    """
 
     kind: Literal["pi"]
     controller: PiControllerSpec = Field(default_factory=PiControllerSpec)
     axes: PiAxesSpec = Field(default_factory=PiAxesSpec)
+    force: SimulatedForceSpec = Field(default_factory=SimulatedForceSpec)
     guard: GuardSpec = Field(default_factory=lambda: GuardSpec(site="host"))
 
     KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force"})
+
+    @model_validator(mode="after")
+    def _recorder_divides_the_servo_rate(self) -> Self:
+        divider = self.controller.servo_rate / self.sample_rate
+        nyquist = 0.5 * self.sample_rate
+        problems: list[tuple[tuple[str, ...], str, float]] = []
+        if abs(divider - round(divider)) > 1e-9 * divider or round(divider) < 1:
+            problems.append(
+                (
+                    ("sample_rate",),
+                    f"the data recorder records every n-th servo cycle of "
+                    f"{self.controller.servo_rate:g} Hz; expected {self.controller.servo_rate:g} "
+                    f"Hz divided by a whole number, got {self.sample_rate:g} Hz",
+                    self.sample_rate,
+                )
+            )
+        if not self.force.sensor.bandwidth < nyquist:
+            problems.append(
+                (
+                    ("force", "sensor", "bandwidth"),
+                    f"{self.force.sensor.bandwidth:g} Hz is not below half the sample rate "
+                    f"({nyquist:g} Hz): the sampled chain cannot have it; expected a lower "
+                    "bandwidth or a higher sample_rate",
+                    self.force.sensor.bandwidth,
+                )
+            )
+        if problems:
+            raise ValidationError.from_exception_data(
+                type(self).__name__,
+                [
+                    {"type": PydanticCustomError("recorder", text), "loc": loc, "input": value}
+                    for loc, text, value in problems
+                ],
+            )
+        return self
+
+    def capabilities(self) -> frozenset[str]:
+        extra = {"camera"} if self.force.camera is not None else set()
+        return self.KIND_CAPABILITIES | extra
+
+    def link(self) -> str:
+        c = self.controller
+        if c.interface == "tcp":
+            return f"GCS2 over tcp {c.host}:{c.port}"
+        return f"GCS2 over serial {c.device} at {c.baudrate} baud"
+
+    def settable(self) -> dict[str, tuple[float, float]]:
+        return {"tip_friction": self.force.pusher.tip_friction_range}
+
+    def tip_friction(self) -> float | None:
+        return self.force.pusher.tip_friction
+
+    def with_settings(self, settings: dict[str, float]) -> Self:
+        if not settings:
+            return self
+        pusher = self.force.pusher.model_copy(update=settings)
+        force = self.force.model_copy(update={"pusher": pusher})
+        return self.model_copy(update={"force": force})
+
+    def simulated_view(self) -> SimulatedProfileSpec:
+        """The simulated profile the host-side force simulation is built from: this
+        profile's rates, guard and force source."""
+        return _simulated_view(self)
+
+
+def _simulated_view(profile: PiProfileSpec) -> SimulatedProfileSpec:
+    data = {
+        "name": profile.name,
+        "kind": "simulated",
+        "sample_rate": profile.sample_rate,
+        "block": profile.block,
+        "guard": {"site": "host", "latency": 0.0, "link_latency": profile.guard.link_latency},
+        "pusher": profile.force.pusher.model_dump(),
+        "sensor": profile.force.sensor.model_dump(),
+        "contacts": profile.force.contacts.model_dump(),
+        "camera": None if profile.force.camera is None else profile.force.camera.model_dump(),
+    }
+    return SimulatedProfileSpec.model_validate(data, context={"si": True})
 
 
 # ---------------------------------------------------------------------- realtime target
@@ -442,18 +570,108 @@ class PiProfileSpec(ProfileSpec):
 
 class CanSpec(SpecModel):
     """The CAN link to a realtime target: python-can ``interface`` and ``channel``,
-    ``bitrate`` (bit/s) and the message database (a DBC file)."""
+    ``bitrate`` (bit/s) and the message database (a DBC file; the built-in one unless
+    a path is given). ``host`` and ``port`` are the server of the ``socketcand``
+    interface (CAN over TCP) and are refused for other interfaces, since python-can
+    would silently ignore them."""
 
     interface: str = "virtual"
     channel: str = "micropush"
     bitrate: Annotated[int, Field(gt=0, le=8_000_000)] = 1_000_000
+    host: str | None = None
+    port: Annotated[int, Field(ge=1, le=65535)] | None = None
     dbc: str = "micropush_rt.dbc"
+
+    @model_validator(mode="after")
+    def _server_only_for_socketcand(self) -> Self:
+        given = [f for f in ("host", "port") if getattr(self, f) is not None]
+        if self.interface == "socketcand":
+            missing = [f for f in ("host", "port") if getattr(self, f) is None]
+            if missing:
+                raise PydanticCustomError(
+                    "can",
+                    "the socketcand interface needs host and port; missing: {m}",
+                    {"m": ", ".join(missing)},
+                )
+        elif given:
+            raise PydanticCustomError(
+                "can",
+                "{f} is for interface socketcand; interface {i!r} takes none",
+                {"f": " and ".join(given), "i": self.interface},
+            )
+        return self
+
+
+class HeartbeatSpec(SpecModel):
+    """Heartbeats both ways: each side sends one every ``period`` (s); a side that hears
+    none for ``timeout`` (s) stops: the target stops motion, the host aborts the run."""
+
+    period: PositiveTime = "5 ms"
+    timeout: PositiveTime = "15 ms"
+
+    @model_validator(mode="after")
+    def _timeout_spans_periods(self) -> Self:
+        if not self.timeout >= 2 * self.period:
+            raise PydanticCustomError(
+                "heartbeat",
+                "timeout {t:g} ms is under two periods ({p:g} ms): one late frame would "
+                "stop the rig; expected at least {m:g} ms",
+                {"t": self.timeout * 1e3, "p": self.period * 1e3, "m": 2e3 * self.period},
+            )
+        return self
+
+
+class RtSensorSpec(SpecModel):
+    """What the target's force chain states about itself (the detectors' levels and the
+    host's checks follow it): RMS noise (N), bandwidth (Hz), the cantilever's stiffness
+    (N/m) and the zero's drift density (N/√s)."""
+
+    noise_rms: Annotated[Force, Field(gt=0)] = "0.05 uN"
+    bandwidth: PositiveFrequency = "400 Hz"
+    stiffness: PositiveStiffness = "8 N/m"
+    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = "0.01 uN/s**0.5"
+
+
+class RtVisionSpec(SpecModel):
+    """A vision system that puts its pose estimates of the part on the same bus, at
+    ``frame_rate`` (Hz)."""
+
+    frame_rate: PositiveFrequency = "30 Hz"
 
 
 class RtProfileSpec(ProfileSpec):
-    """A dSPACE-like realtime target over CAN; its fast loop runs the guards."""
+    """A dSPACE-like realtime target over CAN; its fast loop runs the guards.
+
+    ``experiment_settings`` lists the physical settings (with their ranges) the target
+    accepts from an experiment (``settings:``); it refuses any other.
+    """
 
     kind: Literal["rt"]
+    sample_rate: PositiveFrequency = "1 kHz"
+    guard: GuardSpec = Field(default_factory=lambda: GuardSpec(site="device", latency="1 ms"))
     can: CanSpec = Field(default_factory=CanSpec)
+    heartbeat: HeartbeatSpec = Field(default_factory=HeartbeatSpec)
+    sensor: RtSensorSpec = Field(default_factory=RtSensorSpec)
+    vision: RtVisionSpec | None = None
+    connect_timeout: PositiveTime = "2 s"
+    experiment_settings: dict[
+        Literal["tip_friction"],
+        tuple[
+            Annotated[float, Field(ge=0, allow_inf_nan=False)],
+            Annotated[float, Field(ge=0, allow_inf_nan=False)],
+        ],
+    ] = Field(default_factory=dict)
 
     KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "device_guard"})
+
+    def capabilities(self) -> frozenset[str]:
+        extra = {"camera"} if self.vision is not None else set()
+        return self.KIND_CAPABILITIES | extra
+
+    def settable(self) -> dict[str, tuple[float, float]]:
+        return dict(self.experiment_settings)
+
+    def link(self) -> str:
+        c = self.can
+        at = f" {c.host}:{c.port}" if c.host is not None else ""
+        return f"CAN over {c.interface}{at} channel {c.channel}"

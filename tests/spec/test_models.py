@@ -107,10 +107,28 @@ def test_profile_defaults() -> None:
 def test_each_kind_has_its_own_fields() -> None:
     pi = PiProfileSpec(name="p", kind="pi")
     assert (pi.controller.interface, pi.controller.port) == ("tcp", 50000)
-    assert pi.guard.site == "host" and pi.capabilities() == {"stage", "force"}
+    assert pi.guard.site == "host" and pi.capabilities() == {"stage", "force", "camera"}
+    blind = PiProfileSpec(name="p", kind="pi", force={"camera": None})
+    assert blind.capabilities() == {"stage", "force"}
+    assert pi.settable() == {"tip_friction": pi.force.pusher.tip_friction_range}
+    assert pi.with_settings({"tip_friction": 0.8}).tip_friction() == 0.8
+    view = pi.simulated_view()
+    assert (view.sample_rate, view.sensor, view.guard.site) == (1e4, pi.force.sensor, "host")
+    with pytest.raises(ValidationError, match="divided by a whole number"):
+        PiProfileSpec(
+            name="p", kind="pi", sample_rate="3 kHz", guard={"site": "host", "latency": "1 ms"}
+        )
     rt = RtProfileSpec(name="r", kind="rt")
     assert (rt.can.interface, rt.can.bitrate) == ("virtual", 1_000_000)
-    assert "device_guard" in rt.capabilities()
+    assert "device_guard" in rt.capabilities() and "camera" not in rt.capabilities()
+    assert "camera" in RtProfileSpec(name="r", kind="rt", vision={}).capabilities()
+    assert rt.settable() == {}
+    with pytest.raises(ValidationError, match="needs host and port; missing: port"):
+        RtProfileSpec(name="r", kind="rt", can={"interface": "socketcand", "host": "127.0.0.1"})
+    with pytest.raises(ValidationError, match="port is for interface socketcand"):
+        RtProfileSpec(name="r", kind="rt", can={"interface": "virtual", "port": 29536})
+    with pytest.raises(ValidationError, match="under two periods"):
+        RtProfileSpec(name="r", kind="rt", heartbeat={"period": "10 ms", "timeout": "15 ms"})
     assert "pusher" not in PiProfileSpec.model_fields and "can" not in PiProfileSpec.model_fields
     with pytest.raises(ValidationError, match=r"guard\.site"):
         PiProfileSpec(name="p", kind="pi", guard={"site": "device"})

@@ -51,7 +51,14 @@ from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
 from micropush.signals.events import Event
 
-__all__ = ["SimulatedRig", "TruthSink"]
+__all__ = [
+    "SimulatedRig",
+    "TruthSink",
+    "make_camera",
+    "make_sensor",
+    "object_names",
+    "truth_channels",
+]
 
 
 class TruthSink(Protocol):
@@ -78,6 +85,60 @@ def _axis(spec: Any) -> StageAxisParams:
     )
 
 
+def make_sensor(profile: Any, rng: np.random.Generator) -> ForceSensor:
+    """The force sensor of a simulated profile (its ``sensor`` at its ``sample_rate``)."""
+    s = profile.sensor
+    return ForceSensor(
+        ForceSensorParams(
+            sensitivity_V_per_N=s.sensitivity,
+            noise_rms_N=s.noise_rms,
+            bandwidth_Hz=s.bandwidth,
+            adc_bits=s.adc_bits,
+            adc_range_V=s.adc_range,
+            offset_N=s.offset,
+            offset_drift_N_per_sqrt_s=s.offset_drift,
+            sample_rate_Hz=float(profile.sample_rate),
+        ),
+        rng,
+    )
+
+
+def make_camera(profile: Any, rng: np.random.Generator) -> Camera | None:
+    """The camera of a simulated profile, or None when it has none."""
+    c = profile.camera
+    if c is None:
+        return None
+    return Camera(
+        CameraParams(
+            frame_rate_Hz=c.frame_rate,
+            pixel_size_m=c.pixel_size,
+            pixel_noise_px=c.pixel_noise,
+            sample_rate_Hz=float(profile.sample_rate),
+        ),
+        rng,
+    )
+
+
+def object_names(experiment: Any) -> list[str]:
+    """The names of the truth channels of the scene's parts, the workpiece first."""
+    return ["workpiece"] + [
+        _channel_name(o.name) for o in experiment.scene.objects if o.kind == "part"
+    ]
+
+
+def truth_channels(names: list[str]) -> list[tuple[str, str, int, str]]:
+    """The truth a simulation sends to its sink: (name, unit, width, dtype)."""
+    out = [
+        ("force_true", "N", 1, "float64"),
+        ("stage_actual", "m", 2, "float64"),
+        ("contact", "1", 1, "int8"),
+        ("obstacle", "1", 1, "int8"),
+        ("slipping", "1", 1, "int8"),
+    ]
+    out += [(f"pose_{name}", "m,m,rad", 3, "float64") for name in names]
+    return out
+
+
 def _channel_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
@@ -92,6 +153,10 @@ class _SimDevice:
     @property
     def name(self) -> str:
         return self._name
+
+    def identify(self) -> str:
+        """Who the device is: the simulated device of its profile."""
+        return f"simulated {self._name} of profile {self._rig.name!r}"
 
     def connect(self) -> None:
         if self._name in self._rig.unreachable:
@@ -240,32 +305,8 @@ class SimulatedRig(RigBase):
         self.world = PushingWorld(self.params, np.random.default_rng(world_seq))
         self._world_arrays = self.world.state_arrays()
         self._scratch = make_scratch(self.world.n_bodies, len(self.world.sup_i))
-        s = profile.sensor
-        self.sensor = ForceSensor(
-            ForceSensorParams(
-                sensitivity_V_per_N=s.sensitivity,
-                noise_rms_N=s.noise_rms,
-                bandwidth_Hz=s.bandwidth,
-                adc_bits=s.adc_bits,
-                adc_range_V=s.adc_range,
-                offset_N=s.offset,
-                offset_drift_N_per_sqrt_s=s.offset_drift,
-                sample_rate_Hz=self.sample_rate_Hz,
-            ),
-            np.random.default_rng(sensor_seq),
-        )
-        self.cam: Camera | None = None
-        if profile.camera is not None:
-            c = profile.camera
-            self.cam = Camera(
-                CameraParams(
-                    frame_rate_Hz=c.frame_rate,
-                    pixel_size_m=c.pixel_size,
-                    pixel_noise_px=c.pixel_noise,
-                    sample_rate_Hz=self.sample_rate_Hz,
-                ),
-                np.random.default_rng(camera_seq),
-            )
+        self.sensor = make_sensor(profile, np.random.default_rng(sensor_seq))
+        self.cam = make_camera(profile, np.random.default_rng(camera_seq))
         self.xy = XYStage(
             _axis(profile.stages.x),
             _axis(profile.stages.y),
@@ -297,9 +338,7 @@ class SimulatedRig(RigBase):
         self._timed_out = False
         self._timeout = profile.runtime
         self._truth = truth
-        self._object_names = ["workpiece"] + [
-            _channel_name(o.name) for o in experiment.scene.objects if o.kind == "part"
-        ]
+        self._object_names = object_names(experiment)
         if truth is not None:
             truth.declare(self.truth_channels())
 
@@ -417,15 +456,7 @@ class SimulatedRig(RigBase):
 
     def truth_channels(self) -> list[tuple[str, str, int, str]]:
         """The truth the rig sends to its sink: (name, unit, width, dtype)."""
-        out = [
-            ("force_true", "N", 1, "float64"),
-            ("stage_actual", "m", 2, "float64"),
-            ("contact", "1", 1, "int8"),
-            ("obstacle", "1", 1, "int8"),
-            ("slipping", "1", 1, "int8"),
-        ]
-        out += [(f"pose_{name}", "m,m,rad", 3, "float64") for name in self._object_names]
-        return out
+        return truth_channels(self._object_names)
 
     def load_guard(self, bank: DetectorBank) -> None:
         """Make ``bank`` the fast loop's detector bank."""
