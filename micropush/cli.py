@@ -761,6 +761,35 @@ def _check_profile(args: argparse.Namespace) -> int:
     return EXIT_OK if report.ok else EXIT_ERROR
 
 
+# ---------------------------------------------------------------- emulate
+
+#: Emulated controllers: name -> (module with ``main(argv)``, what it emulates).
+EMULATORS = {
+    "pi-gcs": ("micropush.hardware.pi.emulator", "a PI E-727 GCS2 controller on TCP"),
+    "rt-target": ("micropush.hardware.rt.target", "a realtime target over CAN (socketcand)"),
+}
+
+
+def _emulate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "device",
+        choices=sorted(EMULATORS),
+        help="; ".join(f"{k}: {v[1]}" for k, v in sorted(EMULATORS.items())),
+    )
+    parser.add_argument(
+        "options", nargs=argparse.REMAINDER, help="the emulator's options (see DEVICE --help)"
+    )
+
+
+def _emulate(args: argparse.Namespace) -> int:
+    """Serve an emulated controller on 127.0.0.1 until interrupted (SIGINT or SIGTERM)."""
+    import importlib
+
+    module = importlib.import_module(EMULATORS[args.device][0])
+    status = module.main(args.options)
+    return int(status or 0)
+
+
 # ---------------------------------------------------------------- registry
 
 #: Subcommand name → (add its arguments, run it). The handler's docstring is its help.
@@ -775,6 +804,7 @@ COMMANDS: dict[str, tuple[AddArguments, Handler]] = {
     "plot": (_plot_arguments, _plot),
     "profiles": (_profiles_arguments, _profiles),
     "check-profile": (_check_profile_arguments, _check_profile),
+    "emulate": (_emulate_arguments, _emulate),
 }
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal, Self
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, PrivateAttr, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from micropush.spec.base import SpecModel
@@ -668,8 +668,20 @@ class RtProfileSpec(ProfileSpec):
         extra = {"camera"} if self.vision is not None else set()
         return self.KIND_CAPABILITIES | extra
 
+    _given: dict[str, float] = PrivateAttr(default_factory=dict)
+
     def settable(self) -> dict[str, tuple[float, float]]:
         return dict(self.experiment_settings)
+
+    def with_settings(self, settings: dict[str, float]) -> Self:
+        copy = self.model_copy()
+        copy._given = dict(settings)
+        return copy
+
+    @property
+    def given_settings(self) -> dict[str, float]:
+        """The experiment's settings the host sends the target before a run starts."""
+        return dict(self._given)
 
     def link(self) -> str:
         c = self.can

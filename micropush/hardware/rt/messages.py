@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -633,10 +634,51 @@ def _encode_frame(name: str, values: dict[str, Any]) -> can.Message:
     )
 
 
+#: Telemetry frames' ids; they carry every sample, so they are packed and read directly
+#: (the DBC's layout, checked against cantools by the tests), not through cantools.
+TELEMETRY_FORCE_ID, TELEMETRY_POSITION_ID = 0x100, 0x101
+_TELEMETRY_FORCE = struct.Struct("<Hih")
+_I24 = 1 << 23
+
+
+def _telemetry_frames(msg: TelemetrySample) -> list[can.Message] | None:
+    """The two frames of a telemetry sample, or None when a value needs the checked path."""
+    try:
+        force = round(msg.force_N * 1e12)
+        drift = round(msg.zero_drift_N * 1e10)
+        x = round(msg.stage_xy_m[0] * 1e9)
+        y = round(msg.stage_xy_m[1] * 1e9)
+    except (ValueError, OverflowError):
+        return None
+    counter = msg.counter
+    if not (
+        0 <= counter <= 0xFFFF
+        and -(1 << 31) <= force < 1 << 31
+        and -(1 << 15) <= drift < 1 << 15
+        and -_I24 <= x < _I24
+        and -_I24 <= y < _I24
+    ):
+        return None
+    first = _TELEMETRY_FORCE.pack(counter, force, drift)
+    second = (
+        counter.to_bytes(2, "little")
+        + x.to_bytes(3, "little", signed=True)
+        + y.to_bytes(3, "little", signed=True)
+    )
+    return [
+        can.Message(arbitration_id=TELEMETRY_FORCE_ID, data=first, is_extended_id=False, dlc=8),
+        can.Message(arbitration_id=TELEMETRY_POSITION_ID, data=second, is_extended_id=False, dlc=8),
+    ]
+
+
 def encode(message: RtMessage) -> list[can.Message]:
     """The frames of ``message``, in the order to send them (two for a guarded move and a
     telemetry sample). Raises :class:`CanRangeError` naming the signal, the value and its
     range (SI) for a value the frame cannot carry."""
+    if isinstance(message, TelemetrySample):
+        fast = _telemetry_frames(message)
+        if fast is not None:
+            return fast
     return [_encode_frame(name, values) for name, values in _signals_of(message)]
 
 
@@ -712,6 +754,18 @@ class Decoder:
     def decode(self, frame: can.Message) -> RtMessage | None:
         """The message ``frame`` completes, or ``None`` if it is a first half."""
         fid = frame.arbitration_id
+        plain = not (
+            frame.is_error_frame or frame.is_remote_frame or frame.is_fd or frame.is_extended_id
+        )
+        if plain and len(frame.data) == 8 and fid in (TELEMETRY_FORCE_ID, TELEMETRY_POSITION_ID):
+            data = bytes(frame.data)
+            counter = data[0] | data[1] << 8
+            if fid == TELEMETRY_FORCE_ID:
+                _, force, drift = _TELEMETRY_FORCE.unpack(data)
+                return self._telemetry(force=_ForceHalf(counter, force / 1e12, drift / 1e10))
+            x = int.from_bytes(data[2:5], "little", signed=True) / 1e9
+            y = int.from_bytes(data[5:8], "little", signed=True) / 1e9
+            return self._telemetry(position=_PositionHalf(counter, (x, y)))
         if frame.is_error_frame or frame.is_remote_frame or frame.is_fd or frame.is_extended_id:
             kind = (
                 "an error frame"

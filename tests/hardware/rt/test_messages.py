@@ -538,3 +538,34 @@ def test_resync_places_the_stream_after_a_long_loss() -> None:
     assert unwrapper.unwrap(6) == 10 * 65536 + 6
     with pytest.raises(ValueError, match="16-bit"):
         unwrapper.unwrap(65536)
+
+
+def test_telemetry_is_packed_as_the_dbc_says() -> None:
+    """Telemetry skips cantools on the way out and in; its bytes and values must be the
+    ones cantools makes and reads from the DBC."""
+    import random
+
+    from micropush.hardware.rt import messages
+
+    rng = random.Random(5)
+    force_sig = database().get_message_by_name("TelemetryForce")
+    for _ in range(300):
+        msg = TelemetrySample(
+            rng.randrange(0, 65536),
+            rng.uniform(-2.1e-3, 2.1e-3),
+            (rng.uniform(-8.3e-3, 8.3e-3), rng.uniform(-8.3e-3, 8.3e-3)),
+            rng.uniform(-3.2e-6, 3.2e-6),
+        )
+        fast = encode(msg)
+        slow = [messages._encode_frame(n, v) for n, v in messages._signals_of(msg)]
+        assert [(f.arbitration_id, bytes(f.data)) for f in fast] == [
+            (f.arbitration_id, bytes(f.data)) for f in slow
+        ]
+        (back,) = Decoder().decode_all(fast)
+        raw = force_sig.decode(bytes(fast[0].data))
+        assert back.counter == msg.counter and back.force_N == pytest.approx(raw["force"])
+        assert back.force_N == pytest.approx(msg.force_N, abs=0.5e-12)
+        assert back.stage_xy_m[0] == pytest.approx(msg.stage_xy_m[0], abs=0.5e-9)
+        assert back.zero_drift_N == pytest.approx(msg.zero_drift_N, abs=0.5e-10)
+    with pytest.raises(CanRangeError, match="TelemetryForce.force"):
+        encode(TelemetrySample(1, 3e-3, (0.0, 0.0)))

@@ -1,0 +1,321 @@
+"""PI piezo stages over GCS2 as a rig: the host guards, the controller records.
+
+:class:`PiRig` drives two axes of a PI controller (an E-727 class digital piezo
+controller) through :class:`~micropush.hardware.pi.gcs.GcsClient`. Opening it connects,
+identifies the controller (``*IDN?``), checks the profile's axes exist (``SAI?``), reads
+their travel (``TMN?``/``TMX?``), closes the servo loops, brings the tip to where the
+scene's simulation starts it, and starts the data recorder on both axes' actual positions
+(``DRC``, ``RTR``) at the profile's sample rate. From then on:
+
+- ``read(n)`` waits until the controller has recorded the next ``n`` points (``DRL?``),
+  reads them (``DRR?``) and hands them to the force source, whose readings come back
+  with them; sample numbers are the recorder's;
+- a move sets each axis' velocity so the path is straight at the asked speed (``VEL``),
+  then ``MOV``; it has arrived when both axes are on target (``ONT?``, asked once per
+  read), stopped after ``STP``, timed out after the profile's deadline (``HLT``). A
+  move's status completes once the sample it ended on has been read;
+- guarded moves stop on the host: the runtime finds the event at the end of a block and
+  calls :meth:`stop`. The controller's errors (``ERR?`` after each command) arrive as
+  micropush's: error 7 (out of limits) as a :class:`~micropush.errors.SafetyViolation`.
+
+Force comes from the profile's ``force`` source: today the simulated cantilever of
+:mod:`micropush.hardware.sim.follower`, whose tip follows the recorded positions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from micropush.errors import HardwareError, SafetyViolation
+from micropush.hardware.block import SampleBlock
+from micropush.hardware.pi.gcs import GcsClient
+from micropush.hardware.rig import RigBase
+from micropush.hardware.sim.follower import FollowingSimulation
+from micropush.hardware.status import MoveStatus
+
+__all__ = ["PiRig"]
+
+#: Slowest axis velocity set for a move, m/s (an axis that does not move still gets one).
+MIN_AXIS_SPEED = 1e-9
+#: Speed of the move to the scene's start when the rig opens, m/s.
+HOMING_SPEED = 2e-3
+
+
+class _Device:
+    def __init__(self, rig: PiRig, name: str) -> None:
+        self._rig = rig
+        self._name = name
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    def connect(self) -> None:
+        """Nothing to reach: a device of the host."""
+
+
+class _Stage(_Device):
+    """The two axes of the controller."""
+
+    def connect(self) -> None:
+        self._rig.connect_controller()
+
+    def identify(self) -> str:
+        return self._rig.identity
+
+    def move(self, target_xy: tuple[float, float], speed_m_per_s: float) -> MoveStatus:
+        return self._rig.start_move(target_xy, speed_m_per_s)
+
+    def stop(self) -> None:
+        self._rig.command_stop()
+
+    def position(self) -> tuple[float, float]:
+        return self._rig.position
+
+
+class _Force(_Device):
+    """The simulated cantilever whose tip follows the stage."""
+
+    def identify(self) -> str:
+        return f"simulated cantilever following the stage (profile {self._rig.name!r})"
+
+    @property
+    def sample_rate_Hz(self) -> float:
+        return self._rig.sample_rate_Hz
+
+    @property
+    def noise_rms_N(self) -> float:
+        return float(self._rig.profile.force.sensor.noise_rms)
+
+    @property
+    def bandwidth_Hz(self) -> float:
+        return float(self._rig.profile.force.sensor.bandwidth)
+
+    @property
+    def stiffness_N_per_m(self) -> float:
+        return float(self._rig.profile.force.pusher.stiffness)
+
+    @property
+    def drift_N_per_sqrt_s(self) -> float:
+        return float(self._rig.profile.force.sensor.offset_drift)
+
+
+class _Camera(_Device):
+    def identify(self) -> str:
+        return "simulated camera over the simulated scene"
+
+    @property
+    def frame_rate_Hz(self) -> float:
+        camera = self._rig.profile.force.camera
+        assert camera is not None
+        return float(camera.frame_rate)
+
+
+class PiRig(RigBase):
+    """PI stages with the profile's force source (see the module docstring).
+
+    Args:
+        profile: a PI profile.
+        experiment: whose scene the simulated force source plays.
+        seed: the run's seed (the simulated force source draws from it).
+        truth: where the simulated force source's truth goes.
+    """
+
+    kind = "pi"
+
+    def __init__(self, profile: Any, experiment: Any, seed: int, truth: Any = None) -> None:
+        super().__init__()
+        self.profile = profile
+        self.name = profile.name
+        self.sample_rate_Hz = float(profile.sample_rate)
+        self.dt = 1.0 / self.sample_rate_Hz
+        self.guard_site: str = "host"
+        self.connect_timeout_s = max(10.0, 4 * float(profile.controller.timeout))
+        self.identity = "not connected"
+        self.sim = FollowingSimulation(profile.simulated_view(), experiment, seed, truth)
+        self._axes = (profile.axes.x, profile.axes.y)
+        self._client: GcsClient | None = None
+        self._lock = threading.Lock()
+        self._read = 0
+        self._position = self.sim.pusher_start
+        self._travel: dict[str, tuple[float, float]] = {}
+        self._status: MoveStatus | None = None
+        self._end: tuple[str, int] | None = None
+        self._timed_out = False
+        self.stage = _Stage(self, "stage")
+        self.force = _Force(self, "force")
+        self.camera = _Camera(self, "camera") if profile.force.camera is not None else None
+        self.guard = None
+        self.rotation = None
+
+    # ------------------------------------------------------------------ the Rig protocol
+
+    @property
+    def capabilities(self) -> frozenset[str]:
+        return frozenset(self.profile.capabilities())
+
+    @property
+    def samples(self) -> int:
+        return self._read
+
+    @property
+    def time(self) -> float:
+        return self._read * self.dt
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """The stage position of the last sample read, m."""
+        return self._position
+
+    def devices(self) -> dict[str, Any]:
+        found: dict[str, Any] = {"stage": self.stage, "force": self.force}
+        if self.camera is not None:
+            found["camera"] = self.camera
+        return found
+
+    def halt(self) -> None:
+        client = self._client
+        if client is not None:
+            with contextlib.suppress(HardwareError):
+                client.stop()
+
+    def release(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            client.close()
+
+    def read(self, n: int) -> SampleBlock:
+        """The next ``n`` recorded samples with the force source's readings; waits for
+        the controller to record them."""
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        client = self._require()
+        s0 = self._read
+        wait_until = time.monotonic() + n * self.dt + 4 * float(self.profile.controller.timeout)
+        while client.recorded_count(1) < s0 + n:
+            if time.monotonic() > wait_until:
+                raise HardwareError(
+                    f"PI controller: the data recorder did not reach point {s0 + n} in time"
+                )
+            time.sleep(min(0.01, max(0.001, 0.25 * n * self.dt)))
+        xy = client.recorded_positions(s0 + 1, n, [1, 2]) if n else np.zeros((0, 2))
+        if xy.shape != (n, 2):
+            raise HardwareError(f"PI controller: asked for {n} recorded points, got {xy.shape[0]}")
+        force, frames = self.sim.step(s0, xy)
+        self._read = s0 + n
+        if n:
+            self._position = (float(xy[-1, 0]), float(xy[-1, 1]))
+        self._update_move(client)
+        t = (s0 + np.arange(1, n + 1)) * self.dt
+        return SampleBlock(first_sample=s0, t=t, force=force, stage=xy, frames=frames)
+
+    # ------------------------------------------------------------------ the controller
+
+    def _require(self) -> GcsClient:
+        if self._client is None:
+            raise HardwareError(f"rig {self.name!r}: the PI controller is not connected")
+        return self._client
+
+    def connect_controller(self) -> None:
+        """Connect, identify, check the axes, close the servo loops, bring the tip to the
+        scene's start and start recording."""
+        c = self.profile.controller
+        timeout = float(c.timeout)
+        client = (
+            GcsClient.tcp(c.host, c.port, timeout)
+            if c.interface == "tcp"
+            else GcsClient.serial(c.device, c.baudrate, timeout)
+        )
+        try:
+            self.identity = f"{client.identify()} on {self.profile.link()}"
+            have = client.axes()
+            missing = [a for a in self._axes if a not in have]
+            if missing:
+                raise HardwareError(
+                    f"PI controller has no axis {', '.join(missing)} (it has {', '.join(have)})"
+                )
+            self._travel = client.travel(list(self._axes))
+            for axis in self._axes:
+                client.set_servo(axis, True)
+            start = self.sim.pusher_start
+            self._check_travel(start)
+            client.set_velocity(dict.fromkeys(self._axes, HOMING_SPEED))
+            client.move(dict(zip(self._axes, start, strict=True)))
+            here = client.positions(list(self._axes))
+            far = max(abs(here[a] - p) for a, p in zip(self._axes, start, strict=True))
+            deadline = time.monotonic() + far / HOMING_SPEED + 2.0
+            while not all(client.on_target(list(self._axes)).values()):
+                if time.monotonic() > deadline:
+                    raise HardwareError("PI controller: the stage did not settle at the start")
+                time.sleep(0.005)
+            divider = round(float(c.servo_rate) / self.sample_rate_Hz)
+            client.configure_recorder(1, self._axes[0], 2)
+            client.configure_recorder(2, self._axes[1], 2)
+            client.set_record_rate(divider)
+        except BaseException:
+            client.close()
+            raise
+        self._client = client
+
+    def _check_travel(self, target: tuple[float, float]) -> None:
+        for axis, value in zip(self._axes, target, strict=True):
+            lo, hi = self._travel.get(axis, (-math.inf, math.inf))
+            if not lo <= value <= hi:
+                raise SafetyViolation(
+                    f"PI axis {axis}: target {value * 1e6:.3f} um is outside the travel "
+                    f"[{lo * 1e6:.3f}, {hi * 1e6:.3f}] um"
+                )
+
+    def start_move(self, target_xy: tuple[float, float], speed_m_per_s: float) -> MoveStatus:
+        """Start a straight move at ``speed_m_per_s`` (m/s) and return its status."""
+        client = self._require()
+        target = (float(target_xy[0]), float(target_xy[1]))
+        self._check_travel(target)
+        x0, y0 = self._position
+        dx, dy = target[0] - x0, target[1] - y0
+        distance = math.hypot(dx, dy)
+        share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
+        client.set_velocity(
+            {
+                a: max(MIN_AXIS_SPEED, speed_m_per_s * f)
+                for a, f in zip(self._axes, share, strict=True)
+            }
+        )
+        client.move(dict(zip(self._axes, target, strict=True)))
+        planned = distance / speed_m_per_s
+        policy = self.profile.runtime
+        deadline = self.time + policy.move_timeout_factor * planned + policy.move_timeout_margin
+        if self._status is not None and not self._status.done:
+            self._status.finish("stopped", max(self._read - 1, 0))
+        self._status = MoveStatus(target, speed_m_per_s, self._read, deadline, planned)
+        self._end = None
+        self._timed_out = False
+        return self._status
+
+    def command_stop(self) -> None:
+        """Stop both axes now (``STP``); the move's status says ``stopped``."""
+        client = self._require()
+        client.stop()
+        if self._status is not None and not self._status.done and self._end is None:
+            self._end = ("stopped", client.recorded_count(1) - 1)
+
+    def _update_move(self, client: GcsClient) -> None:
+        status = self._status
+        if status is None or status.done:
+            return
+        if self._end is None:
+            if all(client.on_target(list(self._axes)).values()):
+                self._end = ("arrived", client.recorded_count(1) - 1)
+            elif self.time > status.deadline_s:
+                client.halt(list(self._axes))
+                self._timed_out = True
+                self._end = ("timeout", client.recorded_count(1) - 1)
+        if self._end is not None and self._end[1] < self._read:
+            outcome, sample = self._end
+            status.finish(outcome, max(sample, status.start_sample))  # type: ignore[arg-type]

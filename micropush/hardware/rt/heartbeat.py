@@ -1,0 +1,127 @@
+"""The host's heartbeat to a realtime target, from a process of its own.
+
+A target that hears no host heartbeat for the profile's timeout (15 ms by default) stops
+motion. A heartbeat sent by a thread of the host's runtime would stop whenever the
+interpreter is busy elsewhere for that long (an HDF5 flush, a garbage collection), and
+the target would stop a healthy run. So the heartbeat comes from a small child process
+with its own connection to the bus (:func:`start_beating`), and it beats only while the
+runtime shows it is alive: the host's heartbeat thread writes a byte to the child's
+standard input every period (:meth:`HeartbeatProcess.kick`), and the child stops beating
+when none came for :data:`KICK_TIMEOUT_S`, and exits when the pipe closes (the host
+ended or died). A dead host or a cut link therefore stops the target within the timeout
+plus one period; a hung host within :data:`KICK_TIMEOUT_S` more.
+
+Only interfaces another process can open carry it (``socketcand``, ``socketcan`` ...); on
+an in-process ``virtual`` bus the host's heartbeat thread sends it itself.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import select
+import subprocess
+import sys
+import time
+from typing import Any
+
+__all__ = ["KICK_TIMEOUT_S", "HeartbeatProcess", "start_beating"]
+
+#: How long without a kick from the runtime before the child stops beating, s.
+KICK_TIMEOUT_S = 0.25
+#: The host heartbeat's arbitration id (``HostHeartbeat`` of the DBC).
+HOST_HEARTBEAT_ID = 0x400
+
+
+class HeartbeatProcess:
+    """A child process sending the host's heartbeat while it is kicked."""
+
+    def __init__(self, bus_kwargs: dict[str, Any], period_s: float) -> None:
+        self._process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "micropush.hardware.rt.heartbeat",
+                json.dumps(bus_kwargs),
+                repr(float(period_s)),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+        )
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Whether the child has opened its bus (and beats) within ``timeout_s``."""
+        out = self._process.stdout
+        assert out is not None
+        ready, _, _ = select.select([out], [], [], timeout_s)
+        return bool(ready) and out.readline().strip() == b"ready"
+
+    def kick(self) -> None:
+        """Show the child the runtime is alive (call at least every heartbeat period)."""
+        stdin = self._process.stdin
+        if stdin is None:
+            return
+        with contextlib.suppress(BrokenPipeError, ValueError):
+            stdin.write(b"k")
+            stdin.flush()
+
+    @property
+    def alive(self) -> bool:
+        return self._process.poll() is None
+
+    def stop(self) -> None:
+        """End the heartbeat now; the target stops hearing the host."""
+        stdin, self._process.stdin = self._process.stdin, None
+        if stdin is not None:
+            with contextlib.suppress(BrokenPipeError):
+                stdin.close()
+        try:
+            self._process.wait(2.0)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            self._process.wait(2.0)
+        if self._process.stdout is not None:
+            self._process.stdout.close()
+
+
+def start_beating(bus_kwargs: dict[str, Any], period_s: float) -> HeartbeatProcess:
+    """Start the heartbeat process on a bus opened with ``can.Bus(**bus_kwargs)``."""
+    return HeartbeatProcess(bus_kwargs, period_s)
+
+
+def _serve(bus_kwargs: dict[str, Any], period_s: float) -> int:
+    import can
+
+    bus = can.Bus(**bus_kwargs)
+    stdin = sys.stdin.buffer.fileno()
+    os.set_blocking(stdin, False)
+    print("ready", flush=True)
+    counter = 0
+    kicked = time.monotonic()
+    next_at = kicked
+    try:
+        while True:
+            try:
+                got = os.read(stdin, 4096)
+            except BlockingIOError:
+                got = None
+            if got == b"":
+                return 0  # the host closed the pipe, or died
+            now = time.monotonic()
+            if got:
+                kicked = now
+            if now - kicked <= KICK_TIMEOUT_S:
+                counter = (counter + 1) & 0xFF
+                frame = can.Message(
+                    arbitration_id=HOST_HEARTBEAT_ID, data=[counter], is_extended_id=False, dlc=1
+                )
+                bus.send(frame, timeout=period_s)
+            next_at += period_s
+            time.sleep(max(0.0, next_at - time.monotonic()))
+    finally:
+        bus.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(_serve(json.loads(sys.argv[1]), float(sys.argv[2])))

@@ -1,0 +1,675 @@
+"""The host's side of a realtime target over CAN: the Rig protocol on the message set.
+
+:class:`RtTargetRig` commands the target and listens. Opening it opens the bus (the
+profile's python-can interface; a ``socketcand`` server is tried first with a plain TCP
+connect, so a refused connection is one clear error rather than python-can's ten-second
+retry loop), sends the experiment's physical settings and ``start_run``, and waits for
+the target's heartbeat. From then on:
+
+- a listener thread decodes every frame: telemetry samples (numbered; a lost frame is a
+  gap the next read reports), events, vision pose estimates, acknowledgements, the end
+  of each move, faults and heartbeats;
+- a heartbeat thread sends the host's heartbeat every period and watches the target's:
+  silent for the profile's timeout, the link is lost and the next read raises, which
+  aborts the run (the target stops on its own when it stops hearing the host);
+- ``read(n)`` waits for the next ``n`` samples and returns them with the events and
+  frames that fell in them; a move's status completes once the sample it ended on has
+  been read, so the runtime never sees a move end before its data.
+
+Guarded moves end on the target, ``guard.latency`` after the event; the host's stops and
+timeouts go out as ``Stop`` frames.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import socket
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Collection, Mapping
+from typing import Any
+
+import can
+import numpy as np
+
+from micropush.errors import HardwareError, SafetyViolation
+from micropush.hardware.block import Frame, SampleBlock
+from micropush.hardware.rig import RigBase
+from micropush.hardware.rt.heartbeat import HeartbeatProcess, start_beating
+from micropush.hardware.rt.messages import (
+    CanMessageError,
+    Control,
+    CounterUnwrapper,
+    Decoder,
+    EventReport,
+    Fault,
+    GuardedMove,
+    GuardedMoveAck,
+    HostHeartbeat,
+    ParamAck,
+    ParamSet,
+    RtMessage,
+    Status,
+    Stop,
+    Tare,
+    TareAck,
+    TargetHeartbeat,
+    TelemetrySample,
+    VisionPose,
+    encode,
+)
+from micropush.hardware.rt.params import guard_params
+from micropush.hardware.status import MoveStatus
+from micropush.mechanics.geometry import to_world
+from micropush.signals.events import Event
+
+__all__ = ["RtTargetRig", "bus_kwargs", "open_bus"]
+
+# python-can's socketcand client warns of every TCP read that ends inside a frame
+logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+
+#: How long the host waits for an acknowledgement, s.
+ACK_TIMEOUT_S = 1.0
+#: The interpreter's thread switch interval while a target is open, s: Python's default
+#: 5 ms lets a busy runtime keep the heartbeat thread waiting for several periods.
+SWITCH_INTERVAL_S = 0.5e-3
+
+
+def bus_kwargs(can_spec: Any) -> dict[str, Any]:
+    """The arguments of ``can.Bus`` for a profile's ``can`` section (python-can's own
+    configuration files ignored)."""
+    kwargs: dict[str, Any] = {
+        "interface": can_spec.interface,
+        "channel": can_spec.channel,
+        "ignore_config": True,
+    }
+    if can_spec.interface == "socketcand":
+        # TCP_NODELAY and TCP_QUICKACK: without them Nagle's algorithm holds each small
+        # frame back until the last one is acknowledged, tens of ms on loopback
+        kwargs |= {"host": can_spec.host, "port": can_spec.port, "tcp_tune": True}
+    elif can_spec.interface != "virtual":
+        kwargs["bitrate"] = can_spec.bitrate
+    return kwargs
+
+
+def open_bus(can_spec: Any, timeout_s: float) -> can.BusABC:
+    """The python-can bus of a profile's ``can`` section; a refused or failing connection
+    is a :class:`HardwareError`."""
+    if can_spec.interface == "socketcand":
+        try:
+            with socket.create_connection((can_spec.host, can_spec.port), timeout=timeout_s):
+                pass
+        except OSError as e:
+            reason = e.strerror or type(e).__name__
+            raise HardwareError(
+                f"socketcand server {can_spec.host}:{can_spec.port}: {reason} "
+                "(is the target, or `micropush emulate rt-target`, running?)"
+            ) from None
+    try:
+        return can.Bus(**bus_kwargs(can_spec))
+    except (can.CanError, OSError, ValueError, NotImplementedError, TimeoutError) as e:
+        raise HardwareError(
+            f"CAN interface {can_spec.interface!r} channel {can_spec.channel!r}: {e}"
+        ) from None
+
+
+class _Device:
+    def __init__(self, rig: RtTargetRig, name: str) -> None:
+        self._rig = rig
+        self._name = name
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    def connect(self) -> None:
+        """The link connects for every device of the target."""
+
+
+class _Link(_Device):
+    """The CAN link to the target: connecting opens the bus and starts a run."""
+
+    def connect(self) -> None:
+        self._rig.connect_link()
+
+    def identify(self) -> str:
+        beat = self._rig.last_heartbeat
+        state = beat.state if beat is not None else "silent"
+        return f"realtime target on {self._rig.profile.link()} (state {state})"
+
+
+class _Stage(_Device):
+    def move(self, target_xy: tuple[float, float], speed_m_per_s: float) -> MoveStatus:
+        return self._rig.start_move(target_xy, speed_m_per_s, (), None)
+
+    def stop(self) -> None:
+        self._rig.send(Stop("host_request"))
+
+    def position(self) -> tuple[float, float]:
+        return self._rig.position
+
+
+class _Force(_Device):
+    @property
+    def sample_rate_Hz(self) -> float:
+        return self._rig.sample_rate_Hz
+
+    @property
+    def noise_rms_N(self) -> float:
+        return float(self._rig.profile.sensor.noise_rms)
+
+    @property
+    def bandwidth_Hz(self) -> float:
+        return float(self._rig.profile.sensor.bandwidth)
+
+    @property
+    def stiffness_N_per_m(self) -> float:
+        return float(self._rig.profile.sensor.stiffness)
+
+    @property
+    def drift_N_per_sqrt_s(self) -> float:
+        return float(self._rig.profile.sensor.offset_drift)
+
+
+class _Camera(_Device):
+    @property
+    def frame_rate_Hz(self) -> float:
+        vision = self._rig.profile.vision
+        assert vision is not None
+        return float(vision.frame_rate)
+
+
+class _Guard(_Device):
+    @property
+    def latency_s(self) -> float:
+        return float(self._rig.profile.guard.latency)
+
+    def configure(
+        self,
+        detectors: Mapping[str, Any],
+        *,
+        force_limit_N: float,
+        fault_stall_s: float,
+        baseline: Any,
+    ) -> None:
+        self._rig.configure(detectors, force_limit_N, fault_stall_s, baseline)
+
+    def tare(self, offset_N: float, noise_N: float) -> None:
+        self._rig.tare(offset_N, noise_N)
+
+    def move_until(
+        self,
+        target_xy: tuple[float, float],
+        speed_m_per_s: float,
+        until: Collection[str],
+        max_force_N: float | None = None,
+    ) -> MoveStatus:
+        return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
+
+
+class _Move:
+    """A move the host started: its status, and how the target ended it."""
+
+    def __init__(self, move_id: int, status: MoveStatus) -> None:
+        self.move_id = move_id
+        self.status = status
+        self.end: Status | None = None
+        self.timed_out = False
+
+
+class RtTargetRig(RigBase):
+    """A realtime target reached over CAN (see the module docstring).
+
+    Args:
+        profile: a realtime-target profile.
+        experiment: unused on the host (the scene is the target's business).
+        seed: unused on the host.
+        truth: unused: a target delivers no simulation truth.
+    """
+
+    kind = "rt"
+
+    def __init__(self, profile: Any, experiment: Any, seed: int, truth: Any = None) -> None:
+        super().__init__()
+        self.profile = profile
+        self.name = profile.name
+        self.sample_rate_Hz = float(profile.sample_rate)
+        self.dt = 1.0 / self.sample_rate_Hz
+        self.guard_site: str = "device"
+        self.connect_timeout_s = float(profile.connect_timeout)
+        self.last_heartbeat: TargetHeartbeat | None = None
+        self.lost_samples = 0
+        self._settings: dict[str, float] = profile.given_settings
+        self._bus: can.BusABC | None = None
+        self._lock = threading.Condition()
+        self._halt = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._unwrap = CounterUnwrapper()
+        self._samples: deque[tuple[int, float, float, float, float]] = deque()
+        self._frames: deque[tuple[int, VisionPose]] = deque()
+        self._events: deque[EventReport] = deque()
+        self._acks: dict[tuple[str, Any], Any] = {}
+        self._faults: list[Fault] = []
+        self._lost: str | None = None
+        self._heard = 0.0
+        self._watching = False
+        self._switch: float | None = None
+        self._beater: HeartbeatProcess | None = None
+        self._read = 0
+        self._position = (math.nan, math.nan)
+        self._zero: list[tuple[int, float]] = [(0, 0.0)]
+        self._move: _Move | None = None
+        self._next_id = 0
+        self._names: dict[str, str] = {}
+        self._last_event: dict[str, Event] = {}
+        self._link = _Link(self, "target")
+        self.stage = _Stage(self, "stage")
+        self.force = _Force(self, "force")
+        self.guard = _Guard(self, "guard")
+        self.camera = _Camera(self, "camera") if profile.vision is not None else None
+        self.rotation = None
+        self._vertices = np.asarray(experiment.workpiece.shape.vertices(), dtype=float)
+
+    # ------------------------------------------------------------------ the Rig protocol
+
+    @property
+    def capabilities(self) -> frozenset[str]:
+        return frozenset(self.profile.capabilities())
+
+    @property
+    def samples(self) -> int:
+        return self._read
+
+    @property
+    def time(self) -> float:
+        return self._read * self.dt
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """The stage position of the last sample read, m."""
+        return self._position
+
+    def devices(self) -> dict[str, Any]:
+        return {"target": self._link}
+
+    def halt(self) -> None:
+        if self._bus is not None:
+            self.send(Stop("abort"))
+
+    def release(self) -> None:
+        beater, self._beater = self._beater, None
+        if beater is not None:
+            beater.stop()
+        self._halt.set()
+        for thread in self._threads:
+            thread.join(2.0)
+        self._threads = []
+        if self._switch is not None:
+            sys.setswitchinterval(self._switch)
+            self._switch = None
+        bus, self._bus = self._bus, None
+        if bus is not None:
+            try:
+                for frame in encode(Control("end_run")):
+                    bus.send(frame)
+            except can.CanError:
+                pass
+            bus.shutdown()
+
+    def read(self, n: int) -> SampleBlock:
+        """The next ``n`` samples, waiting for them (at most the connect timeout longer
+        than they take); raises :class:`HardwareError` when the link is lost, samples
+        went missing, or the target faulted."""
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        deadline = time.monotonic() + n * self.dt + self.connect_timeout_s
+        with self._lock:
+            while len(self._samples) < n:
+                self._raise_if_broken()
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise HardwareError(
+                        f"realtime target: {n} samples did not arrive within "
+                        f"{n * self.dt + self.connect_timeout_s:.3g} s"
+                    )
+                self._lock.wait(min(left, 0.05))
+            rows = [self._samples.popleft() for _ in range(n)]
+            s0 = self._read
+            end = s0 + n
+            events = self._take_events(end)
+            frames = self._take_frames(end)
+            self._read = end
+        arr = np.array(rows, dtype=float).reshape(n, 5)
+        if n and int(arr[0, 0]) != s0:
+            self.lost_samples += int(arr[0, 0]) - s0
+            raise HardwareError(
+                f"realtime target: telemetry lost from sample {s0} to {int(arr[0, 0]) - 1}"
+            )
+        if n > 1 and not np.all(np.diff(arr[:, 0]) == 1):
+            first = int(arr[np.argmax(np.diff(arr[:, 0]) != 1), 0]) + 1
+            raise HardwareError(f"realtime target: telemetry lost after sample {first - 1}")
+        if n:
+            self._position = (float(arr[-1, 2]), float(arr[-1, 3]))
+        zero = np.array([self._zero_at(int(s)) for s in arr[:, 0]]) + arr[:, 4]
+        t = (arr[:, 0] + 1.0) * self.dt
+        self._update_move(end)
+        return SampleBlock(
+            first_sample=s0,
+            t=t,
+            force=arr[:, 1].copy(),
+            stage=arr[:, 2:4].copy(),
+            frames=frames,
+            events=events,
+            zero=zero,
+        )
+
+    # ------------------------------------------------------------------ commands
+
+    def send(self, msg: RtMessage) -> None:
+        """Put ``msg`` on the bus; a failing bus loses the link."""
+        bus = self._bus
+        if bus is None:
+            raise HardwareError("realtime target: the link is not open")
+        try:
+            for frame in encode(msg):
+                bus.send(frame, timeout=0.1)
+        except can.CanError as e:
+            self._lose(f"the bus failed: {e}")
+            raise HardwareError(f"realtime target: the bus failed: {e}") from None
+
+    def _request(self, msg: RtMessage, key: tuple[str, Any]) -> Any:
+        with self._lock:
+            self._acks.pop(key, None)
+        self.send(msg)
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        with self._lock:
+            while key not in self._acks:
+                self._raise_if_broken()
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise HardwareError(
+                        f"realtime target: no answer to {type(msg).__name__} "
+                        f"within {ACK_TIMEOUT_S:g} s"
+                    )
+                self._lock.wait(min(left, 0.05))
+            return self._acks.pop(key)
+
+    def connect_link(self) -> None:
+        """Open the bus, start the threads, send the settings and start a run; wait for
+        the target's heartbeat."""
+        self._bus = open_bus(self.profile.can, self.connect_timeout_s)
+        # the heartbeat thread must get the interpreter within a fraction of its period
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL_S))
+        self._halt.clear()
+        self._heard = time.monotonic()
+        if self.profile.can.interface != "virtual":
+            self._beater = start_beating(
+                bus_kwargs(self.profile.can), float(self.profile.heartbeat.period)
+            )
+        for name, target in (("rt-host-rx", self._receive), ("rt-host-beat", self._beats)):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        if self._beater is not None and not self._beater.wait_ready(self.connect_timeout_s):
+            raise HardwareError("realtime target: the host heartbeat process did not start")
+        deadline = time.monotonic() + self.connect_timeout_s
+        with self._lock:
+            while self.last_heartbeat is None:
+                if self._lost is not None:
+                    raise HardwareError(f"realtime target: {self._lost}")
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise HardwareError(
+                        f"realtime target on {self.profile.link()}: no heartbeat within "
+                        f"{self.connect_timeout_s:g} s"
+                    )
+                self._lock.wait(min(left, 0.05))
+        for name, value in self._settings.items():
+            ack = self._request(ParamSet(name, value, 0), ("param", (name, 0)))
+            if not ack.applied:
+                raise HardwareError(
+                    f"realtime target refused setting {name} = {value:g}: {ack.result}"
+                )
+        with self._lock:
+            self._samples.clear()
+            self._unwrap = CounterUnwrapper()
+            self._watching = False
+            self.last_heartbeat = None
+        self.send(Control("start_run"))
+        deadline = time.monotonic() + self.connect_timeout_s
+        with self._lock:
+            # the run has begun once the target beats from its new run: in state idle
+            while self.last_heartbeat is None or self.last_heartbeat.state != "idle":
+                self._raise_if_broken()
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise HardwareError(
+                        f"realtime target on {self.profile.link()}: the run did not start "
+                        f"within {self.connect_timeout_s:g} s"
+                    )
+                self._lock.wait(min(left, 0.05))
+            self._heard = time.monotonic()
+            self._watching = True
+
+    def configure(
+        self,
+        detectors: Mapping[str, Any],
+        force_limit_N: float,
+        fault_stall_s: float,
+        baseline: Any,
+    ) -> None:
+        """Load the guard's settings: one ``ParamSet`` each, every one acknowledged."""
+        try:
+            frames = guard_params(
+                detectors,
+                force_limit_N=force_limit_N,
+                fault_stall_s=fault_stall_s,
+                baseline=baseline,
+            )
+        except ValueError as e:
+            raise HardwareError(f"realtime target: {e}") from None
+        self._names = {}
+        for name, spec in detectors.items():
+            self._names.setdefault(spec.event, name)
+        for msg in frames:
+            ack: ParamAck = self._request(msg, ("param", (msg.param, msg.slot)))
+            if not ack.applied:
+                raise HardwareError(
+                    f"realtime target refused {msg.param} (slot {msg.slot}) = "
+                    f"{msg.value:g}: {ack.result}"
+                )
+
+    def tare(self, offset_N: float, noise_N: float) -> None:
+        """Set the target's force zero; it applies from the sample its answer names."""
+        ack: TareAck = self._request(Tare(offset_N, min(noise_N, 16e-6)), ("tare", None))
+        if not ack.accepted:
+            raise HardwareError(f"realtime target refused the tare: {ack.result}")
+        with self._lock:
+            self._zero.append((ack.sample, offset_N))
+
+    def start_move(
+        self,
+        target_xy: tuple[float, float],
+        speed_m_per_s: float,
+        until: Collection[str],
+        max_force_N: float | None,
+    ) -> MoveStatus:
+        """Start a guarded move (no events: a plain move) and return its status."""
+        self._next_id = self._next_id % 255 + 1
+        move_id = self._next_id
+        msg = GuardedMove(
+            move_id, (float(target_xy[0]), float(target_xy[1])), speed_m_per_s, until, max_force_N
+        )
+        ack: GuardedMoveAck = self._request(msg, ("move", move_id))
+        if ack.result == "out_of_travel":
+            raise SafetyViolation(
+                f"realtime target: target ({1e6 * target_xy[0]:.3f}, "
+                f"{1e6 * target_xy[1]:.3f}) um is outside its travel"
+            )
+        if not ack.accepted:
+            raise HardwareError(f"realtime target refused the move: {ack.result}")
+        x0, y0 = self._position
+        distance = math.hypot(target_xy[0] - x0, target_xy[1] - y0) if math.isfinite(x0) else 0.0
+        planned = distance / speed_m_per_s
+        policy = self.profile.runtime
+        start_t = ack.start_sample * self.dt
+        deadline = start_t + policy.move_timeout_factor * planned + policy.move_timeout_margin
+        status = MoveStatus(
+            (float(target_xy[0]), float(target_xy[1])),
+            speed_m_per_s,
+            ack.start_sample,
+            deadline,
+            planned,
+        )
+        previous = self._move
+        if previous is not None and not previous.status.done:
+            previous.status.finish("stopped", max(ack.start_sample - 1, 0))
+        self._move = _Move(move_id, status)
+        return status
+
+    # ------------------------------------------------------------------ threads
+
+    def _receive(self) -> None:
+        decoder = Decoder()
+        bus = self._bus
+        assert bus is not None
+        while not self._halt.is_set():
+            try:
+                frame = bus.recv(0.05)
+            except can.CanError as e:
+                self._lose(f"the bus failed: {e}")
+                return
+            if frame is None:
+                continue
+            try:
+                msg = decoder.decode(frame)
+            except CanMessageError:
+                continue  # a malformed or foreign frame: not the target's
+            if msg is not None:
+                self._dispatch(msg)
+
+    def _dispatch(self, msg: RtMessage) -> None:
+        with self._lock:
+            match msg:
+                case TelemetrySample():
+                    sample = self._unwrap.unwrap(msg.counter)
+                    x, y = msg.stage_xy_m
+                    self._samples.append((sample, msg.force_N, x, y, msg.zero_drift_N))
+                case VisionPose():
+                    self._frames.append((self._unwrap.last or 0, msg))
+                case EventReport():
+                    self._events.append(msg)
+                case TargetHeartbeat():
+                    self.last_heartbeat = msg
+                    self._heard = time.monotonic()
+                case ParamAck():
+                    self._acks[("param", (msg.param, msg.slot))] = msg
+                case TareAck():
+                    self._acks[("tare", None)] = msg
+                case GuardedMoveAck():
+                    self._acks[("move", msg.move_id)] = msg
+                case Status():
+                    move = self._move
+                    if move is not None and msg.move_id == move.move_id:
+                        move.end = msg
+                case Fault():
+                    self._faults.append(msg)
+                case _:
+                    pass
+            self._lock.notify_all()
+
+    def _beats(self) -> None:
+        """Every period: the host's heartbeat (or a kick of the process that sends it),
+        and a look at the target's. The target is lost when none of its heartbeats came
+        for the timeout while this thread ran on time: after a stall of the host's own,
+        the frames that arrived meanwhile are read first."""
+        period = float(self.profile.heartbeat.period)
+        timeout = float(self.profile.heartbeat.timeout)
+        counter = 0
+        due = time.monotonic() + period
+        on_time = True
+        while not self._halt.wait(max(0.0, due - time.monotonic())):
+            now = time.monotonic()
+            late = now - due > period
+            due = max(due + period, now)
+            beater = self._beater
+            if beater is not None:
+                beater.kick()
+                if not beater.alive:
+                    self._lose("the host heartbeat process ended")
+                    return
+            else:
+                counter = (counter + 1) & 0xFF
+                try:
+                    self.send(HostHeartbeat(counter))
+                except HardwareError:
+                    return
+            if self._watching and on_time and not late and now - self._heard > timeout:
+                self._lose(f"no heartbeat for {1e3 * timeout:g} ms")
+                return
+            on_time = not late
+
+    def _lose(self, why: str) -> None:
+        with self._lock:
+            if self._lost is None:
+                self._lost = why
+            self._lock.notify_all()
+
+    # ------------------------------------------------------------------ internals
+
+    def _raise_if_broken(self) -> None:
+        if self._lost is not None:
+            raise HardwareError(f"realtime target: {self._lost}")
+        if self._faults:
+            fault = self._faults[0]
+            raise HardwareError(f"realtime target faulted: {fault.code} at sample {fault.sample}")
+
+    def _zero_at(self, sample: int) -> float:
+        offset = 0.0
+        for first, value in self._zero:
+            if sample >= first:
+                offset = value
+        return offset
+
+    def _take_events(self, end: int) -> tuple[Event, ...]:
+        out = []
+        while self._events and self._events[0].sample < end:
+            ev = self._events.popleft()
+            detector = self._names.get(ev.type, "target")
+            event = Event(ev.type, (ev.sample + 1) * self.dt, detector, ev.value_N, ev.sample)
+            self._last_event[ev.type] = event
+            out.append(event)
+        return tuple(out)
+
+    def _take_frames(self, end: int) -> tuple[Frame, ...]:
+        out = []
+        while self._frames and self._frames[0][0] < end:
+            sample, pose = self._frames.popleft()
+            x, y, theta = pose.pose
+            vertices = to_world(self._vertices, np.array([x, y, theta]))
+            out.append(Frame((sample + 1) * self.dt, vertices, (x, y, theta)))
+        return tuple(out)
+
+    def _update_move(self, end: int) -> None:
+        move = self._move
+        if move is None or move.status.done:
+            return
+        fin = move.end
+        if fin is not None and fin.sample < end:
+            event = None
+            if fin.outcome not in ("done", "stopped", "running", "none"):
+                event = self._last_event.get(fin.outcome)
+            if move.timed_out:
+                move.status.finish("timeout", fin.sample)
+            elif fin.outcome == "done":
+                move.status.finish("arrived", fin.sample, event=event)
+            else:
+                move.status.finish("stopped", fin.sample, event=event)
+            return
+        if not move.timed_out and self.time > move.status.deadline_s:
+            move.timed_out = True
+            self.send(Stop("timeout", move.move_id))

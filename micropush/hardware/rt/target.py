@@ -1,0 +1,505 @@
+"""An emulated realtime target: the simulated world at the sample rate, behind a CAN bus.
+
+:class:`TargetEmulator` plays the target a realtime-target profile describes. Its fast
+loop is the simulated rig's (servo, sensor, the device guard's detectors, the force
+limit and the end of guarded moves), paced to the wall clock at the profile's sample
+rate; the host reaches it only through the message set of :mod:`.messages`:
+
+- ``Control start_run`` builds a fresh world from the scene it was given (seed ``seed``,
+  then ``seed + 1`` for the next run ...) and starts streaming; ``end_run`` stops it.
+  Physical settings (``ParamSet tip_friction``) are taken before ``start_run``.
+- ``ParamSet`` loads the guard's settings (:mod:`.params`), ``Tare`` the zero,
+  ``GuardedMoveTarget`` + ``GuardedMoveGo`` start a move (answered by ``GuardedMoveAck``),
+  ``Stop`` halts at the next sample.
+- Every sample goes out as telemetry (force, both stage positions, the zero's drift);
+  events as ``Event``, the force limit and sensor faults as ``Fault``, the end of a move
+  as ``Status``; the vision system's pose estimates as ``VisionPose``; a heartbeat every
+  period.
+- No host heartbeat for the profile's ``heartbeat.timeout``: motion stops at the next
+  sample and the target faults (``Fault heartbeat_lost``) until ``reset_fault`` or a new
+  run.
+
+The target knows the world only through its devices: the scene is the emulator's own
+truth, as a real target's part is the lab's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import queue
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from types import FrameType, TracebackType
+from typing import Any, Self
+
+import can
+
+from micropush.errors import HardwareError, MicropushError, SafetyViolation
+from micropush.hardware.rt.messages import (
+    CanMessageError,
+    Control,
+    Decoder,
+    EventReport,
+    Fault,
+    GuardedMove,
+    GuardedMoveAck,
+    HostHeartbeat,
+    ParamAck,
+    ParamSet,
+    RtMessage,
+    Status,
+    Stop,
+    Tare,
+    TareAck,
+    TargetHeartbeat,
+    TelemetrySample,
+    VisionPose,
+    encode,
+)
+from micropush.hardware.rt.params import GuardParams
+from micropush.hardware.sim.rig import SimulatedRig
+from micropush.hardware.status import MoveStatus
+from micropush.signals.events import MOVE_EVENTS, SIGNAL_EVENTS
+from micropush.spec.profile import RtProfileSpec, SimulatedProfileSpec
+
+__all__ = ["TargetEmulator", "main", "target_physics"]
+
+#: The socketcand server's usual port, where the built-in profile looks for the target.
+DEFAULT_PORT = 29536
+
+_REPORTED = frozenset(SIGNAL_EVENTS + MOVE_EVENTS)
+
+
+def target_physics(profile: RtProfileSpec, base: SimulatedProfileSpec) -> SimulatedProfileSpec:
+    """The simulated devices an emulated target plays: ``base``'s physics at the target's
+    sample rate, its sensor and cantilever as the target profile states them, its guard
+    on the device with the profile's latency (a host stop takes effect at the next
+    sample), the vision system's frame rate, and no move deadlines of its own (the host
+    times moves out)."""
+    data = base.model_dump()
+    data["name"] = profile.name
+    data["sample_rate"] = profile.sample_rate
+    data["guard"] = {"site": "device", "latency": profile.guard.latency, "link_latency": 0.0}
+    data["sensor"] |= {
+        "noise_rms": profile.sensor.noise_rms,
+        "bandwidth": profile.sensor.bandwidth,
+        "offset_drift": profile.sensor.offset_drift,
+    }
+    data["pusher"]["stiffness"] = profile.sensor.stiffness
+    data["runtime"] |= {"move_timeout_factor": 1e6, "move_timeout_margin": 1e6}
+    if profile.vision is None:
+        data["camera"] = None
+    else:
+        camera = data["camera"] or {"pixel_size": 2e-6, "pixel_noise": 0.3}
+        data["camera"] = camera | {"frame_rate": profile.vision.frame_rate}
+    data["faults"] = []
+    return SimulatedProfileSpec.model_validate(data, context={"si": True})
+
+
+class TargetEmulator:
+    """The realtime target of ``profile`` on ``bus`` (see the module docstring).
+
+    Args:
+        bus: the CAN bus the host is on (the emulator does not own it).
+        profile: the realtime-target profile it plays (rate, latency, heartbeats, sensor).
+        experiment: whose ``scene`` the world is built from.
+        seed: the first run's seed.
+        physics: the simulated profile of its devices (default: the built-in one).
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        profile: RtProfileSpec,
+        experiment: Any,
+        *,
+        seed: int = 0,
+        physics: SimulatedProfileSpec | None = None,
+    ) -> None:
+        if physics is None:
+            from micropush.loader import resolve_profile
+
+            base = resolve_profile("simulated")
+            assert isinstance(base, SimulatedProfileSpec)
+            physics = base
+        self.bus = bus
+        self.profile = profile
+        self.experiment = experiment
+        self.seed = seed
+        self.physics = target_physics(profile, physics)
+        self.dt = 1.0 / profile.sample_rate
+        self.runs = 0
+        self.faults: list[Fault] = []
+        self.overruns = 0
+        self._rx: queue.Queue[RtMessage] = queue.Queue()
+        self._halt = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._rig: SimulatedRig | None = None
+        self._params = GuardParams()
+        self._settings: dict[str, float] = {}
+        self._state = "boot"
+        self._move_id = 0
+        self._status: MoveStatus | None = None
+        self._reported = True
+        self._pending_target: tuple[int, tuple[float, float]] | None = None
+        self._tare_offset = 0.0
+        self._t0 = 0.0
+        self._host_seen = 0.0
+        self._on_time = True
+        self._beat = 0
+        self._next_beat = 0.0
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def start(self) -> Self:
+        """Load the fast loop's compiled kernels (a first run would otherwise stall the
+        loop for a while), then start listening and running in threads."""
+        if self._threads:
+            return self
+        warm = SimulatedRig(self.physics, self.experiment, self.seed)
+        with warm:
+            warm.read(2)
+        self._halt.clear()
+        for name, target in (("rt-target-rx", self._receive), ("rt-target-loop", self._loop)):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        return self
+
+    def stop(self) -> None:
+        """Stop the loop and the listener and release the world; safe to call twice."""
+        self._halt.set()
+        for thread in self._threads:
+            thread.join(5.0)
+        self._threads = []
+        self._end_run()
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+    @property
+    def state(self) -> str:
+        """``boot`` (no run), ``idle``, ``guarded_move`` or ``fault``."""
+        return self._state
+
+    # ------------------------------------------------------------------ threads
+
+    def _receive(self) -> None:
+        decoder = Decoder()
+        while not self._halt.is_set():
+            try:
+                frame = self.bus.recv(0.05)
+            except can.CanError:
+                continue
+            if frame is None:
+                continue
+            try:
+                msg = decoder.decode(frame)
+            except CanMessageError:
+                self._rx.put(Fault("bad_frame", self._sample()))
+                continue
+            if msg is not None:
+                self._rx.put(msg)
+
+    def _loop(self) -> None:
+        last = time.monotonic()
+        while not self._halt.is_set():
+            now = time.monotonic()
+            # a loop that was itself held up judges the host only once it has caught up
+            self._on_time = now - last < 0.5 * self.profile.heartbeat.timeout
+            last = now
+            rig = self._rig
+            if rig is not None:
+                due = int((now - self._t0) / self.dt) - rig.samples
+                if due > 0:
+                    if due > 50:
+                        self.overruns += 1
+                    self._step(min(due, 50))
+            self._watch_host(now)
+            self._heartbeat(now)
+            wait = self.dt if rig is not None else 0.005
+            if rig is not None:
+                wait = max(0.0, self._t0 + (rig.samples + 1) * self.dt - time.monotonic())
+            try:
+                msg = self._rx.get(timeout=min(wait, self.profile.heartbeat.period))
+            except queue.Empty:
+                continue
+            self._handle(msg)
+            while True:
+                try:
+                    self._handle(self._rx.get_nowait())
+                except queue.Empty:
+                    break
+
+    # ------------------------------------------------------------------ the fast loop
+
+    def _sample(self) -> int:
+        return self._rig.samples if self._rig is not None else 0
+
+    def _send(self, msg: RtMessage) -> None:
+        for frame in encode(msg):
+            with contextlib.suppress(can.CanError):
+                self.bus.send(frame)
+
+    def _step(self, n: int) -> None:
+        rig = self._rig
+        assert rig is not None
+        blk = rig.read(n)
+        s0 = blk.first_sample
+        frames = {round(f.t * rig.sample_rate_Hz) - 1: f for f in blk.frames}
+        zero = blk.zero
+        for k in range(len(blk)):
+            drift = 0.0 if zero is None else float(zero[k]) - self._tare_offset
+            drift = max(-3.2e-6, min(3.2e-6, drift))
+            s = s0 + k
+            self._send(
+                TelemetrySample(
+                    s & 0xFFFF,
+                    float(blk.force[k]),
+                    (float(blk.stage[k, 0]), float(blk.stage[k, 1])),
+                    drift,
+                )
+            )
+            frame = frames.get(s)
+            if frame is not None:
+                self._send(VisionPose(s & 0xFF, tuple(map(float, frame.pose_estimate))))  # type: ignore[arg-type]
+        for ev in blk.events:
+            if ev.type in _REPORTED:
+                value = max(-5.24e-4, min(5.24e-4, ev.value))
+                self._send(EventReport(ev.type, ev.sample, value, self._move_id))
+            elif ev.type == "force_limit":
+                self._fault("force_limit", ev.sample)
+            elif ev.type == "fault":
+                self._fault("nan" if "nan" in ev.detail else "sensor_stall", ev.sample)
+        status = self._status
+        if status is not None and status.done and not self._reported:
+            self._reported = True
+            if self._state == "guarded_move":
+                self._state = "idle"
+            outcome = "done" if status.outcome == "arrived" else "stopped"
+            if status.event is not None and status.event.type in _REPORTED:
+                outcome = status.event.type
+            sample = status.stop_sample if status.stop_sample is not None else rig.samples - 1
+            self._send(Status(self._state, self._move_id, outcome, sample))
+
+    def _fault(self, code: str, sample: int) -> None:
+        fault = Fault(code, sample, self._move_id)
+        self.faults.append(fault)
+        self._state = "fault"
+        if self._rig is not None:
+            self._rig.stage.stop()
+        self._send(fault)
+
+    def _watch_host(self, now: float) -> None:
+        if self._rig is None or self._state == "fault" or not self._on_time:
+            return
+        if now - self._host_seen > self.profile.heartbeat.timeout:
+            self._fault("heartbeat_lost", self._sample())
+
+    def _heartbeat(self, now: float) -> None:
+        if now < self._next_beat:
+            return
+        self._next_beat = now + self.profile.heartbeat.period
+        self._beat = (self._beat + 1) & 0xFF
+        self._send(TargetHeartbeat(self._beat, self._state, self._sample() & 0xFFFFFFFF))
+
+    # ------------------------------------------------------------------ commands
+
+    def _handle(self, msg: RtMessage) -> None:
+        match msg:
+            case HostHeartbeat():
+                self._host_seen = time.monotonic()
+            case Control(command="start_run"):
+                self._start_run()
+            case Control(command="end_run"):
+                self._end_run()
+                self._state = "boot"
+            case Control(command="reset_fault"):
+                if self._state == "fault":
+                    self._state = "idle" if self._rig is not None else "boot"
+            case ParamSet():
+                self._send(self._param(msg))
+            case Tare():
+                self._send(self._tare(msg))
+            case GuardedMove():
+                self._send(self._move(msg))
+            case Stop():
+                if self._rig is not None:
+                    self._rig.stage.stop()
+            case Fault():
+                self.faults.append(msg)
+                self._send(msg)
+            case _:
+                pass
+
+    def _param(self, msg: ParamSet) -> ParamAck:
+        if msg.param == "tip_friction":
+            if self._rig is not None:
+                return ParamAck(msg.param, msg.slot, "busy", msg.value)
+            lo, hi = self.profile.settable().get("tip_friction", (0.0, -1.0))
+            if not lo <= msg.value <= hi:
+                return ParamAck(msg.param, msg.slot, "out_of_range", msg.value)
+            self._settings["tip_friction"] = msg.value
+            return ParamAck(msg.param, msg.slot, "applied", msg.value)
+        if self._state == "guarded_move":
+            return ParamAck(msg.param, msg.slot, "busy", msg.value)
+        return self._params.apply(msg)
+
+    def _configure(self) -> bool:
+        """Load changed guard settings into the fast loop; False if they are invalid."""
+        if not self._params.changed:
+            return True
+        assert self._rig is not None
+        try:
+            s = self._params.settings()
+        except (ValueError, MicropushError):
+            return False
+        self._rig.guard.configure(
+            s.detectors,
+            force_limit_N=s.force_limit_N,
+            fault_stall_s=s.fault_stall_s,
+            baseline=s.baseline,
+        )
+        return True
+
+    def _tare(self, msg: Tare) -> TareAck:
+        if self._rig is None:
+            return TareAck("fault", 0)
+        if self._state == "guarded_move":
+            return TareAck("busy", self._rig.samples)
+        if not self._configure():
+            return TareAck("fault", self._rig.samples)
+        try:
+            self._rig.guard.tare(msg.offset_N, msg.noise_N)
+        except HardwareError:
+            return TareAck("fault", self._rig.samples)
+        self._tare_offset = msg.offset_N
+        return TareAck("accepted", self._rig.samples)
+
+    def _move(self, msg: GuardedMove) -> GuardedMoveAck:
+        rig = self._rig
+        if rig is None:
+            return GuardedMoveAck(msg.move_id, "not_running", 0)
+        if self._state == "fault":
+            return GuardedMoveAck(msg.move_id, "fault", rig.samples)
+        if not self._configure():
+            return GuardedMoveAck(msg.move_id, "fault", rig.samples)
+        try:
+            status = rig.guard.move_until(
+                msg.target_xy_m, msg.speed_m_per_s, msg.until, msg.max_force_N
+            )
+        except SafetyViolation:
+            return GuardedMoveAck(msg.move_id, "out_of_travel", rig.samples)
+        except HardwareError:
+            return GuardedMoveAck(msg.move_id, "fault", rig.samples)
+        self._move_id = msg.move_id
+        self._status = status
+        self._reported = False
+        self._state = "guarded_move"
+        return GuardedMoveAck(msg.move_id, "accepted", status.start_sample)
+
+    def _start_run(self) -> None:
+        self._end_run()
+        physics = self.physics
+        if self._settings:
+            physics = physics.with_settings(dict(self._settings))
+        rig = SimulatedRig(physics, self.experiment, self.seed + self.runs)
+        rig.open()
+        self.runs += 1
+        self._params = GuardParams(dict(self._params.values), changed=bool(self._params.values))
+        self._rig = rig
+        self._status = None
+        self._reported = True
+        self._move_id = 0
+        self._tare_offset = 0.0
+        self._state = "idle"
+        self._t0 = self._host_seen = time.monotonic()
+
+    def _end_run(self) -> None:
+        rig, self._rig = self._rig, None
+        if rig is not None:
+            rig.close()
+        self._settings = {}
+
+
+# ---------------------------------------------------------------------- as a process
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``micropush emulate rt-target``: serve an emulated target until SIGINT or SIGTERM."""
+    parser = argparse.ArgumentParser(prog="micropush emulate rt-target", description=main.__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The emulator's command-line options."""
+    parser.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help="socketcand port on 127.0.0.1 (0: any free)"
+    )
+    parser.add_argument(
+        "--profile", default="rt_target_can", help="the realtime-target profile it plays"
+    )
+    parser.add_argument(
+        "--scene",
+        metavar="EXPERIMENT",
+        default="push_once",
+        help="experiment (built-in name or file) whose scene the world is built from",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the first run's seed")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve the target over a socketcand server on 127.0.0.1 until a signal."""
+    from micropush.hardware.rt.socketcand import SocketcandServer
+    from micropush.loader import load_experiment, resolve_profile
+    from micropush.resources import builtin_file
+
+    profile = resolve_profile(args.profile)
+    if not isinstance(profile, RtProfileSpec):
+        raise HardwareError(f"profile {profile.name!r} is of kind {profile.kind!r}, not rt")
+    source = builtin_file("experiments", args.scene) or args.scene
+    experiment = load_experiment(source)
+    channel = f"rt-target-{id(args)}"
+    bus = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+    server_bus = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+    done = threading.Event()
+
+    def _stop(_sig: int, _frame: FrameType | None) -> None:
+        done.set()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    sys.setswitchinterval(0.5e-3)  # the loop must get the interpreter every sample
+    try:
+        with (
+            SocketcandServer(server_bus, channel=profile.can.channel, port=args.port) as server,
+            TargetEmulator(bus, profile, experiment, seed=args.seed),
+        ):
+            print(
+                f"rt-target emulator listening on 127.0.0.1:{server.port} "
+                f"(socketcand, channel {profile.can.channel})",
+                flush=True,
+            )
+            while not done.wait(0.2):
+                pass
+    finally:
+        bus.shutdown()
+        server_bus.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
