@@ -11,9 +11,11 @@ description: >-
   10 kHz; host-side guards; a simulated cantilever and camera follow the stage.
 
 # The data recorder records every servo cycle (10 kHz) of both axes; the host reads what
-# was recorded in blocks of 50 ms, finds events at the end of each and stops the stage.
+# was recorded in blocks of 5 ms, finds events at the end of each and stops the stage: a
+# probe at 200 um/s runs on about 1 um past its contact before the stop (50 ms blocks
+# would let it push the part 10 um).
 sample_rate: "10 kHz"
-block: "50 ms"
+block: "5 ms"
 
 # Guarded moves stop on the host: an event is seen at the end of the block it fell in,
 # and the stop (STP) goes out at once over the link.

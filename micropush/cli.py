@@ -172,7 +172,7 @@ def _run(args: argparse.Namespace) -> int:
 def _bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "what",
-        choices=["sim", "detectors", "stops", "interrupt", "diskfull", "fuzz"],
+        choices=["sim", "detectors", "stops", "interrupt", "diskfull", "fuzz", "rig", "profiles"],
         help="what to measure",
     )
     parser.add_argument(
@@ -236,7 +236,20 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         "(default 50); diskfull: runs on a disk that fills (default 10)",
     )
     parser.add_argument(
-        "--n", type=int, default=1000, help="fuzz: mutated inputs to try (default 1000)"
+        "--n",
+        type=int,
+        default=1000,
+        help="fuzz: mutated inputs to try (default 1000); rig: commands timed per link "
+        "(give e.g. 500)",
+    )
+    parser.add_argument(
+        "--moves", type=int, default=10, help="rig: guarded moves into the part per link"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=60.0,
+        help="rig: seconds of telemetry counted for lost frames per link (default 60)",
     )
     parser.add_argument(
         "--duration", type=float, default=10.0, metavar="S", help="virtual seconds per run"
@@ -261,6 +274,8 @@ def _bench(args: argparse.Namespace) -> int:
         return EXIT_OK
     if args.what == "detectors":
         return _bench_detectors(args)
+    if args.what in ("rig", "profiles"):
+        return _bench_rig(args)
     if args.runs is not None and args.runs < 1:
         raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 1 run"))
     if args.what in ("interrupt", "diskfull"):
@@ -277,6 +292,29 @@ def _bench(args: argparse.Namespace) -> int:
             Issue("command line", 0, 0, "--duration", "expected a finite number of seconds > 0")
         )
     return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
+
+
+def _bench_rig(args: argparse.Namespace) -> int:
+    from micropush.bench.rig import bench_profiles, bench_rig, format_rig
+
+    if args.what == "rig":
+        if not (math.isfinite(args.seconds) and args.seconds > 0):
+            raise ConfigError(Issue("command line", 0, 0, "--seconds", "expected seconds > 0"))
+        figures = bench_rig(n=args.n, moves=args.moves, seconds=args.seconds)
+        print(format_rig(figures))
+    else:
+        runs = args.runs or 10
+        if runs < 1:
+            raise ConfigError(Issue("command line", 0, 0, "--runs", "expected at least 1 run"))
+        figures = bench_profiles(runs=runs, first_seed=args.first_seed or 0)
+        for name, row in figures["profiles"].items():
+            print(
+                f"{figures['experiment']} on {name}: {row['succeeded']} of {row['runs']} "
+                f"succeeded (seeds {figures['seeds'][0]}-{figures['seeds'][1]})"
+            )
+    if args.json:
+        print(json.dumps(_finite(figures), allow_nan=False))
+    return EXIT_OK
 
 
 def _bench_faults(args: argparse.Namespace) -> int:

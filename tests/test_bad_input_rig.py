@@ -67,15 +67,17 @@ def test_a_field_of_another_kind(tmp_path: Path, capsys: pytest.CaptureFixture[s
     )
 
 
-def test_a_kind_with_no_backend(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = profile(tmp_path, "name: lab\nkind: rt\n")
+def test_a_kind_with_no_backend(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], ghost_kind: str
+) -> None:
+    path = profile(tmp_path, f"name: lab\nkind: {ghost_kind}\n")
     validated, ran = both(path, capsys)
     assert (
         validated
         == ran
         == [
-            f"{path}:2:7: kind: no backend for kind 'rt' is installed (its driver "
-            "micropush.hardware.rt.rig is missing)"
+            f"{path}:2:7: kind: no backend for kind 'ghost' is installed (its driver "
+            "micropush_ghost_driver.rig is missing)"
         ]
     )
 

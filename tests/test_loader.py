@@ -115,15 +115,22 @@ def test_all_errors_reported_sorted(tmp_path: Path) -> None:
     ]
 
 
-def test_a_kind_without_backend_and_a_field_of_another_kind(tmp_path: Path) -> None:
+def test_a_kind_without_backend(tmp_path: Path, ghost_kind: str) -> None:
+    path = write(tmp_path, "p.yaml", f"name: p\nkind: {ghost_kind}\n")
+    with pytest.raises(ConfigError) as e:
+        load_profile(path)
+    (kind,) = issues(e)
+    assert kind == (
+        f"{path}:2:7: kind: no backend for kind 'ghost' is installed (its driver "
+        "micropush_ghost_driver.rig is missing)"
+    )
+
+
+def test_a_field_of_another_kind(tmp_path: Path) -> None:
     path = write(tmp_path, "p.yaml", 'name: p\nkind: pi\npusher:\n  stiffness: "8 N/m"\n')
     with pytest.raises(ConfigError) as e:
         load_profile(path)
-    kind, pusher = issues(e)
-    assert kind == (
-        f"{path}:2:7: kind: no backend for kind 'pi' is installed (its driver "
-        "micropush.hardware.pi.rig is missing)"
-    )
+    (pusher,) = issues(e)
     assert pusher.startswith(
         f"{path}:3:1: pusher: belongs to simulated profiles, not to a pi profile; a pi "
         "profile has: axes, baseline, block, controller,"
@@ -258,7 +265,8 @@ def test_resolve_unknown_names_list_builtins() -> None:
     with pytest.raises(ResolutionError) as e:
         resolve_profile("nosuch")
     assert str(e.value) == (
-        "<argument>: profile: unknown profile 'nosuch'; built-in profiles: simulated"
+        "<argument>: profile: unknown profile 'nosuch'; built-in profiles: pi_p611_e727, "
+        "rt_target_can, simulated"
         " (or a path to a .yaml file)"
     )
     with pytest.raises(ResolutionError, match="approach_push_retract"):

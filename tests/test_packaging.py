@@ -72,6 +72,7 @@ def test_wheel_ships_and_resolves_builtins(tmp_path: Path) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     assert sorted(n for n in names if n.startswith("micropush/data/")) == EXPECTED
     assert "micropush/py.typed" in names
+    assert "micropush/hardware/rt/micropush_rt.dbc" in names  # the target's message set
 
     target = tmp_path / "site"
     subprocess.run(

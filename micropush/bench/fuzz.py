@@ -301,7 +301,8 @@ def warm_up() -> None:
 
 
 def _build_rig(path: Path) -> None:
-    """Build and open the simulated rig of an experiment (nothing for other files)."""
+    """Build and open the simulated rig of an experiment (nothing for other files, or for
+    an experiment on a profile of another kind)."""
     from micropush.hardware.registry import make_rig
     from micropush.loader import load_any, resolve_profile
 
@@ -309,6 +310,8 @@ def _build_rig(path: Path) -> None:
     if kind != "experiment":
         return
     profile = resolve_profile(spec.profile, base_dir=path.parent)  # type: ignore[union-attr]
+    if profile.kind != "simulated":
+        return  # a rig reached over a link: building it would connect, not measure
     rig = make_rig(profile, spec, spec.seed)  # type: ignore[union-attr]
     with rig:
         rig.read(1)

@@ -452,10 +452,14 @@ class PiControllerSpec(SpecModel):
 
 
 class PiAxesSpec(SpecModel):
-    """The controller's axis identifiers that move the pusher along x and y."""
+    """The controller's axis identifiers that move the pusher along x and y; the closed
+    loop's ``time_constant`` (s, what the stage's data sheet or a step response states)
+    and the ``on_target_window`` (m) within which a move has arrived."""
 
     x: str = "1"
     y: str = "2"
+    time_constant: PositiveTime = "1 ms"
+    on_target_window: PositiveLength = "0.1 um"
 
 
 class SimulatedForceSpec(SpecModel):

@@ -1,8 +1,12 @@
 """Behaviour every hardware profile's rig must show, through the Rig protocol only; runs
-against each built-in profile whose backend is installed (the simulated one always is)."""
+against each built-in profile: the simulated one as it is, the PI one against the GCS2
+emulator, the realtime target against its emulator on a virtual CAN bus (both on
+127.0.0.1 or in this process, started and stopped by the fixture)."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,13 +27,58 @@ PROFILES = [
 ]
 
 
+def test_every_built_in_profile_is_exercised() -> None:
+    assert set(PROFILES) == set(builtin_names("hardware_profiles"))
+    assert {resolve_profile(n).kind for n in PROFILES} == {"simulated", "pi", "rt"}
+
+
+@contextlib.contextmanager
+def _served(profile: Any) -> Iterator[Any]:
+    """``profile`` pointed at an emulator of its controller, for as long as it runs."""
+    if profile.kind == "pi":
+        from micropush.hardware.pi.emulator import GcsEmulator
+
+        with GcsEmulator(0) as emu:
+            c = profile.controller.model_copy(update={"port": emu.port})
+            yield profile.model_copy(update={"controller": c})
+    elif profile.kind == "rt":
+        import can
+
+        from micropush.hardware.rt.target import TargetEmulator
+
+        channel = f"behaviour-{id(profile)}"
+        link = profile.can.model_copy(
+            update={"interface": "virtual", "channel": channel, "host": None, "port": None}
+        )
+        # one interpreter runs host and target here: the heartbeat gets room for its GIL
+        beat = profile.heartbeat.model_copy(update={"timeout": 0.2})
+        local = profile.model_copy(update={"can": link, "heartbeat": beat})
+        bus = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+        try:
+            with TargetEmulator(bus, local, EXPERIMENT, seed=3):
+                yield local
+        finally:
+            bus.shutdown()
+    else:
+        yield profile
+
+
 @pytest.fixture(params=PROFILES)
 def rig(request: pytest.FixtureRequest) -> Any:
-    profile = resolve_profile(request.param)
-    rig = make_rig(profile, EXPERIMENT, seed=3)
-    with rig:
-        yield rig
-    assert not rig.is_open
+    with _served(resolve_profile(request.param)) as profile:
+        rig = make_rig(profile, EXPERIMENT, seed=3)
+        with rig:
+            yield rig
+        assert not rig.is_open
+
+
+def _stage_acceleration(profile: Any) -> float:
+    """The y acceleration of the stage that plays the profile's rig (m/s²)."""
+    if profile.kind == "rt":
+        from micropush.hardware.rt.target import target_physics
+
+        return float(target_physics(profile, resolve_profile("simulated")).stages.y.acceleration)
+    return float(profile.stages.y.acceleration)
 
 
 def run_until_done(rig: Any, status: Any, limit_s: float = 2.0) -> None:
@@ -51,7 +100,6 @@ def test_move_reaches_target_at_speed(rig: Any) -> None:
     x0, y0 = rig.stage.position()
     target = (x0 + 20e-6, y0 - 30e-6)
     speed = 1e-3
-    t0 = rig.time
     status = rig.stage.move(target, speed)
     run_until_done(rig, status)
     assert status.outcome == "arrived" and status.success
@@ -59,7 +107,7 @@ def test_move_reaches_target_at_speed(rig: Any) -> None:
         rig.read(100)  # the carriage settles on the setpoint
     x, y = rig.stage.position()
     assert abs(x - target[0]) <= 1e-6 and abs(y - target[1]) <= 1e-6
-    took = (status.stop_sample + 1) / rig.sample_rate_Hz - t0
+    took = (status.stop_sample + 1 - status.start_sample) / rig.sample_rate_Hz
     assert status.planned_s >= np.hypot(20e-6, 30e-6) / speed  # no faster than asked
     assert took == pytest.approx(status.planned_s, rel=0.02)
 
@@ -93,7 +141,9 @@ def test_blocks_are_time_stamped_and_finite(rig: Any) -> None:
 def test_a_guarded_move_ends_on_its_event(rig: Any) -> None:
     profile = resolve_profile(rig.name)
     if rig.guard_site != "device":
-        pytest.skip("host guards: the runtime's detectors end the move (tests/runtime)")
+        # host guards: the runtime's detectors end the move (tests/runtime, tests/hardware/pi)
+        assert rig.guard is None and "device_guard" not in rig.capabilities
+        return
     rig.guard.configure(
         profile.detectors, force_limit_N=20e-6, fault_stall_s=0.01, baseline=profile.baseline
     )
@@ -108,7 +158,7 @@ def test_a_guarded_move_ends_on_its_event(rig: Any) -> None:
         0
         <= status.stop_sample - status.event.sample
         <= round(
-            (profile.guard.latency + 0.2e-3 / profile.stages.y.acceleration + 1e-4)
+            (profile.guard.latency + 0.2e-3 / _stage_acceleration(profile) + 1e-4)
             * rig.sample_rate_Hz
         )
     )

@@ -68,11 +68,16 @@ def lab_backend(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Pat
 
 def test_builtin_kinds_and_which_are_installed() -> None:
     assert registry.kinds() == ["pi", "rt", "simulated"]
-    assert registry.backend("simulated").installed()  # type: ignore[union-attr]
-    assert not registry.backend("pi").installed()  # type: ignore[union-attr]
+    for kind in ("simulated", "pi", "rt"):
+        assert registry.backend(kind).installed()  # type: ignore[union-attr]
     assert registry.backend("nosuch") is None
-    with pytest.raises(HardwareError, match="no backend for profile kind 'rt' is installed"):
-        registry.backend("rt").rig_class()  # type: ignore[union-attr]
+
+
+def test_a_known_kind_whose_driver_is_missing(ghost_kind: str) -> None:
+    entry = registry.backend(ghost_kind)
+    assert entry is not None and not entry.installed()
+    with pytest.raises(HardwareError, match="no backend for profile kind 'ghost' is installed"):
+        entry.rig_class()
 
 
 def test_a_labs_backend_from_its_entry_point(lab_backend: Path) -> None:

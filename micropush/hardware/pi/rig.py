@@ -147,7 +147,8 @@ class PiRig(RigBase):
         self._travel: dict[str, tuple[float, float]] = {}
         self._status: MoveStatus | None = None
         self._end: tuple[str, int] | None = None
-        self._timed_out = False
+        self._inside_since: int | None = None
+        self._setpoint = self.sim.pusher_start
         self.stage = _Stage(self, "stage")
         self.force = _Force(self, "force")
         self.camera = _Camera(self, "camera") if profile.force.camera is not None else None
@@ -181,9 +182,15 @@ class PiRig(RigBase):
 
     def halt(self) -> None:
         client = self._client
-        if client is not None:
-            with contextlib.suppress(HardwareError):
-                client.stop()
+        if client is None:
+            return
+        try:
+            client.stop()
+        except HardwareError:
+            # the link may be lost while the controller runs on: stop it over a new one
+            client.close()
+            with contextlib.suppress(HardwareError), self._new_client() as fresh:
+                fresh.stop()
 
     def release(self) -> None:
         client, self._client = self._client, None
@@ -204,10 +211,12 @@ class PiRig(RigBase):
                     f"PI controller: the data recorder did not reach point {s0 + n} in time"
                 )
             time.sleep(min(0.01, max(0.001, 0.25 * n * self.dt)))
-        xy = client.recorded_positions(s0 + 1, n, [1, 2]) if n else np.zeros((0, 2))
+        # tables 1 and 2 record the axes' actual positions (the rig set them up), in um
+        xy = client.read_records(s0 + 1, n, [1, 2]) * 1e-6 if n else np.zeros((0, 2))
         if xy.shape != (n, 2):
             raise HardwareError(f"PI controller: asked for {n} recorded points, got {xy.shape[0]}")
         force, frames = self.sim.step(s0, xy)
+        self._track_arrival(s0, xy)
         self._read = s0 + n
         if n:
             self._position = (float(xy[-1, 0]), float(xy[-1, 1]))
@@ -222,16 +231,18 @@ class PiRig(RigBase):
             raise HardwareError(f"rig {self.name!r}: the PI controller is not connected")
         return self._client
 
+    def _new_client(self) -> GcsClient:
+        c = self.profile.controller
+        timeout = float(c.timeout)
+        if c.interface == "tcp":
+            return GcsClient.tcp(c.host, c.port, timeout)
+        return GcsClient.serial(c.device, c.baudrate, timeout)
+
     def connect_controller(self) -> None:
         """Connect, identify, check the axes, close the servo loops, bring the tip to the
         scene's start and start recording."""
         c = self.profile.controller
-        timeout = float(c.timeout)
-        client = (
-            GcsClient.tcp(c.host, c.port, timeout)
-            if c.interface == "tcp"
-            else GcsClient.serial(c.device, c.baudrate, timeout)
-        )
+        client = self._new_client()
         try:
             self.identity = f"{client.identify()} on {self.profile.link()}"
             have = client.axes()
@@ -277,7 +288,9 @@ class PiRig(RigBase):
         client = self._require()
         target = (float(target_xy[0]), float(target_xy[1]))
         self._check_travel(target)
-        x0, y0 = self._position
+        if not (math.isfinite(speed_m_per_s) and speed_m_per_s > 0):
+            raise HardwareError(f"PI stage: a move needs a speed > 0 m/s, got {speed_m_per_s}")
+        x0, y0 = self._setpoint
         dx, dy = target[0] - x0, target[1] - y0
         distance = math.hypot(dx, dy)
         share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
@@ -287,16 +300,31 @@ class PiRig(RigBase):
                 for a, f in zip(self._axes, share, strict=True)
             }
         )
+        # the move starts, and its deadline runs, on the recorder's clock: the host may
+        # be behind what the controller has recorded
+        start = client.recorded_count(1)
         client.move(dict(zip(self._axes, target, strict=True)))
-        planned = distance / speed_m_per_s
+        planned = distance / speed_m_per_s + self._settling(speed_m_per_s)
         policy = self.profile.runtime
-        deadline = self.time + policy.move_timeout_factor * planned + policy.move_timeout_margin
+        deadline = (
+            start * self.dt + policy.move_timeout_factor * planned + policy.move_timeout_margin
+        )
         if self._status is not None and not self._status.done:
             self._status.finish("stopped", max(self._read - 1, 0))
-        self._status = MoveStatus(target, speed_m_per_s, self._read, deadline, planned)
+        self._status = MoveStatus(target, speed_m_per_s, start, deadline, planned)
         self._end = None
-        self._timed_out = False
+        self._inside_since = None
+        self._setpoint = target
         return self._status
+
+    def _settling(self, speed_m_per_s: float) -> float:
+        """How long after the setpoint arrives the axes take to come within the on-target
+        window (s): the closed loop's time constant tau lags the setpoint by speed x tau,
+        which decays as exp(-t / tau)."""
+        tau = float(self.profile.axes.time_constant)
+        lag = speed_m_per_s * tau
+        window = float(self.profile.axes.on_target_window)
+        return tau * math.log(lag / window) if lag > window else 0.0
 
     def command_stop(self) -> None:
         """Stop both axes now (``STP``); the move's status says ``stopped``."""
@@ -305,17 +333,43 @@ class PiRig(RigBase):
         if self._status is not None and not self._status.done and self._end is None:
             self._end = ("stopped", client.recorded_count(1) - 1)
 
+    def _track_arrival(self, s0: int, xy: np.ndarray) -> None:
+        """Follow the first sample from which the recorded position has stayed within
+        the on-target window of the move's target (None while it is outside)."""
+        status = self._status
+        if status is None or status.done or not len(xy):
+            return
+        window = float(self.profile.axes.on_target_window)
+        off = xy - np.asarray(status.target)
+        inside = np.hypot(off[:, 0], off[:, 1]) <= window
+        samples = s0 + np.arange(len(xy))
+        inside &= samples >= status.start_sample
+        if not inside[-1]:
+            self._inside_since = None
+            return
+        outside = np.nonzero(~inside)[0]
+        if outside.size:
+            self._inside_since = int(samples[outside[-1] + 1])
+        elif self._inside_since is None:
+            self._inside_since = int(samples[0])
+
     def _update_move(self, client: GcsClient) -> None:
         status = self._status
         if status is None or status.done:
             return
         if self._end is None:
             if all(client.on_target(list(self._axes)).values()):
+                # on target by the sample recorded now at the latest; the data tells when
                 self._end = ("arrived", client.recorded_count(1) - 1)
             elif self.time > status.deadline_s:
                 client.halt(list(self._axes))
-                self._timed_out = True
                 self._end = ("timeout", client.recorded_count(1) - 1)
-        if self._end is not None and self._end[1] < self._read:
-            outcome, sample = self._end
+        if self._end is None:
+            return
+        outcome, sample = self._end
+        if outcome == "arrived" and self._inside_since is not None:
+            sample = min(sample, self._inside_since)
+        elif sample >= self._read:
+            return  # not read that far yet
+        if sample < self._read:
             status.finish(outcome, max(sample, status.start_sample))  # type: ignore[arg-type]
