@@ -893,7 +893,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
-        # the reader of stdout went away (``| head``): nothing more to say to it
+        # the reader of stdout went away (``| head``): nothing more to say to it; a
+        # device's broken link arrives as a HardwareError, not as this
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
     except Exception as e:

@@ -116,7 +116,10 @@ def _serve(bus_kwargs: dict[str, Any], period_s: float) -> int:
                 frame = can.Message(
                     arbitration_id=HOST_HEARTBEAT_ID, data=[counter], is_extended_id=False, dlc=1
                 )
-                bus.send(frame, timeout=period_s)
+                try:
+                    bus.send(frame, timeout=period_s)
+                except (can.CanError, OSError):
+                    return 1  # the link broke (the target went away): the host sees us end
             next_at += period_s
             time.sleep(max(0.0, next_at - time.monotonic()))
     finally:

@@ -286,11 +286,13 @@ class GuardedMove:
 @dataclass(frozen=True)
 class GuardedMoveAck:
     """The target's answer to a guarded move: ``result`` ``accepted`` (the move started on
-    run-wide ``start_sample``) or why not (``busy``, ``no_target``, ``out_of_travel`` ...)."""
+    run-wide ``start_sample`` and is planned to take ``planned_s``, s, in 1 ms steps) or why
+    not (``busy``, ``no_target``, ``out_of_travel`` ...)."""
 
     move_id: int
     result: str
     start_sample: int
+    planned_s: float = 0.0
 
     @property
     def accepted(self) -> bool:
@@ -469,7 +471,12 @@ def _signals_of(msg: RtMessage) -> list[_Frame]:
             return [
                 (
                     "GuardedMoveAck",
-                    {"move_id": msg.move_id, "result": result, "start_sample": msg.start_sample},
+                    {
+                        "move_id": msg.move_id,
+                        "result": result,
+                        "start_sample": msg.start_sample,
+                        "planned": msg.planned_s,
+                    },
                 )
             ]
         case Setpoint():
@@ -853,7 +860,10 @@ class Decoder:
                 return self._go(db_msg, v)
             case "GuardedMoveAck":
                 return GuardedMoveAck(
-                    move_id=v["move_id"], result=named("result"), start_sample=v["start_sample"]
+                    move_id=v["move_id"],
+                    result=named("result"),
+                    start_sample=v["start_sample"],
+                    planned_s=float(v["planned"]),
                 )
             case "Setpoint":
                 return Setpoint(counter=v["counter"], target_xy_m=(v["target_x"], v["target_y"]))

@@ -5,9 +5,11 @@ the target its detectors, the force limit, the fault stall time and the zero's d
 tracking. On the bus they travel as one ``ParamSet`` per number (float32, SI units): slot 0
 carries the rig-wide ones (``force_limit``, ``fault_stall``, ``baseline_*``), slots 1 to 16
 one detector each (``kind``, ``event``, ``direction`` as codes of the DBC's value tables,
-then every field of its spec under the spec's own name). :func:`guard_params` writes them;
-:class:`GuardParams` collects them on the target, acknowledges each, and rebuilds the specs.
-A detector's name does not travel: the host knows which name it gave each slot.
+then every field of its spec under the spec's own name; the slots left over get ``kind``
+``off``, since a target keeps its settings from one load, and one run, to the next).
+:func:`guard_params` writes them; :class:`GuardParams` collects them on the target,
+acknowledges each, and rebuilds the specs. A detector's name does not travel: the host
+knows which name it gave each slot.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, get_args
+
+from pydantic import ValidationError
 
 from micropush.hardware.rt.messages import ParamAck, ParamSet, enum_names, value_table
 from micropush.spec.detectors import DETECTOR_SPECS
@@ -35,6 +39,22 @@ def _codes(table: str) -> dict[str, int]:
 
 def _event_codes() -> dict[str, int]:
     return {name: i for i, name in enumerate(enum_names("Event", "type"))}
+
+
+def _rig_wide_in_range(param: str, value: float) -> bool:
+    """Whether a rig-wide value is one its spec allows: a force limit and a stall time
+    above 0, drift tracking as :class:`BaselineSpec` takes it. (A detector's values are
+    checked together, when the fast loop builds its detectors.)"""
+    if param in ("force_limit", "fault_stall"):
+        return value > 0
+    name = param.removeprefix("baseline_")
+    if name == param or name == "track":
+        return True
+    try:
+        BaselineSpec.model_validate({name: value}, context={"si": True})
+    except ValidationError:
+        return False
+    return True
 
 
 def _number(value: Any) -> float:
@@ -80,6 +100,9 @@ def guard_params(
             value = getattr(spec, f)
             number = float(directions[value]) if f == "direction" else _number(value)
             out.append(ParamSet(f, number, slot))
+    # the detectors of an earlier load must not go on in the slots this one leaves free
+    off = float(kinds["off"])
+    out += [ParamSet("kind", off, s) for s in range(len(detectors) + 1, MAX_DETECTORS + 1)]
     return out
 
 
@@ -103,7 +126,8 @@ class GuardParams:
 
     def apply(self, msg: ParamSet) -> ParamAck:
         """Take one frame; refuse a slot past :data:`MAX_DETECTORS`, a parameter that has
-        no place in its slot, or a value that is not finite."""
+        no place in its slot, a value that is not finite, or a rig-wide value its spec
+        does not allow (a force limit or stall time of 0 or less ...)."""
         if not 0 <= msg.slot <= MAX_DETECTORS:
             return ParamAck(msg.param, msg.slot, "bad_slot", msg.value)
         rig_wide = msg.param in (
@@ -115,6 +139,10 @@ class GuardParams:
             return ParamAck(msg.param, msg.slot, "unknown_param", msg.value)
         if msg.value != msg.value or abs(msg.value) == float("inf"):
             return ParamAck(msg.param, msg.slot, "out_of_range", msg.value)
+        if rig_wide and not _rig_wide_in_range(msg.param, msg.value):
+            return ParamAck(msg.param, msg.slot, "out_of_range", msg.value)
+        if msg.param == "kind":
+            self.values[msg.slot] = {}  # a detector's kind starts its slot afresh
         self.values.setdefault(msg.slot, {})[msg.param] = msg.value
         self.changed = True
         return ParamAck(msg.param, msg.slot, "applied", msg.value)
@@ -142,6 +170,8 @@ class GuardParams:
         for slot in sorted(s for s in self.values if s > 0):
             v = self.values[slot]
             kind = kinds.get(round(v.get("kind", -1)))
+            if kind == "off":
+                continue
             if kind is None or kind not in DETECTOR_SPECS:
                 raise ValueError(f"detector slot {slot}: no valid kind")
             cls = DETECTOR_SPECS[kind]

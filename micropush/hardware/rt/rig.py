@@ -22,6 +22,7 @@ timeouts go out as ``Stop`` frames.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import socket
@@ -68,8 +69,9 @@ from micropush.signals.events import Event
 
 __all__ = ["RtTargetRig", "bus_kwargs", "open_bus"]
 
-# python-can's socketcand client warns of every TCP read that ends inside a frame
-logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+# python-can's socketcand client warns of every TCP read that ends inside a frame, and
+# logs a traceback when the connection breaks: the rig reports a failing bus itself
+logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.CRITICAL)
 
 #: How long the host waits for an acknowledgement, s.
 ACK_TIMEOUT_S = 1.0
@@ -93,6 +95,17 @@ def bus_kwargs(can_spec: Any) -> dict[str, Any]:
     elif can_spec.interface != "virtual":
         kwargs["bitrate"] = can_spec.bitrate
     return kwargs
+
+
+def _failure(e: BaseException) -> str:
+    """Why a bus failed, in one line: the OS's words where it gave some (python-can's
+    socketcand client raises the OS's error on a send, and puts a traceback into the text
+    of its error on a receive)."""
+    cause = e if isinstance(e, OSError) else e.__cause__
+    if isinstance(cause, OSError) and cause.strerror:
+        return cause.strerror
+    lines = str(e).split("  Traceback", 1)[0].splitlines()
+    return lines[0] if lines else type(e).__name__
 
 
 def open_bus(can_spec: Any, timeout_s: float) -> can.BusABC:
@@ -289,7 +302,20 @@ class RtTargetRig(RigBase):
 
     @property
     def position(self) -> tuple[float, float]:
-        """The stage position of the last sample read, m."""
+        """The stage position of the last sample read (before the first read: of the
+        first sample the target sent), m."""
+        if self._read == 0:
+            with self._lock:
+                if self._samples:
+                    first = self._samples[0]
+                    return (first[2], first[3])
+            deadline = time.monotonic() + self.connect_timeout_s
+            with self._lock:
+                while not self._samples and time.monotonic() < deadline:
+                    self._raise_if_broken()
+                    self._lock.wait(0.05)
+                if self._samples:
+                    return (self._samples[0][2], self._samples[0][3])
         return self._position
 
     def devices(self) -> dict[str, Any]:
@@ -297,7 +323,9 @@ class RtTargetRig(RigBase):
 
     def halt(self) -> None:
         if self._bus is not None:
-            self.send(Stop("abort"))
+            # a failed link has been reported; the target stops when it stops hearing us
+            with contextlib.suppress(HardwareError):
+                self.send(Stop("abort"))
 
     def release(self) -> None:
         beater, self._beater = self._beater, None
@@ -315,9 +343,10 @@ class RtTargetRig(RigBase):
             try:
                 for frame in encode(Control("end_run")):
                     bus.send(frame)
-            except can.CanError:
-                pass
-            bus.shutdown()
+            except (can.CanError, OSError):
+                pass  # a broken link (socketcand raises the OS's error): nobody to tell
+            finally:
+                bus.shutdown()
 
     def read(self, n: int) -> SampleBlock:
         """The next ``n`` samples, waiting for them (at most the connect timeout longer
@@ -376,9 +405,10 @@ class RtTargetRig(RigBase):
         try:
             for frame in encode(msg):
                 bus.send(frame, timeout=0.1)
-        except can.CanError as e:
-            self._lose(f"the bus failed: {e}")
-            raise HardwareError(f"realtime target: the bus failed: {e}") from None
+        except (can.CanError, OSError) as e:
+            why = _failure(e)
+            self._lose(f"the bus failed: {why}")
+            raise HardwareError(f"realtime target: the bus failed: {why}") from None
 
     def _request(self, msg: RtMessage, key: tuple[str, Any]) -> Any:
         with self._lock:
@@ -512,9 +542,10 @@ class RtTargetRig(RigBase):
             )
         if not ack.accepted:
             raise HardwareError(f"realtime target refused the move: {ack.result}")
-        x0, y0 = self._position
+        x0, y0 = self.position
         distance = math.hypot(target_xy[0] - x0, target_xy[1] - y0) if math.isfinite(x0) else 0.0
-        planned = distance / speed_m_per_s
+        # the target's plan (its acceleration) when it gives one, else distance / speed
+        planned = max(ack.planned_s, distance / speed_m_per_s)
         policy = self.profile.runtime
         start_t = ack.start_sample * self.dt
         deadline = start_t + policy.move_timeout_factor * planned + policy.move_timeout_margin
@@ -540,8 +571,8 @@ class RtTargetRig(RigBase):
         while not self._halt.is_set():
             try:
                 frame = bus.recv(0.05)
-            except can.CanError as e:
-                self._lose(f"the bus failed: {e}")
+            except (can.CanError, OSError) as e:
+                self._lose(f"the bus failed: {_failure(e)}")
                 return
             if frame is None:
                 continue

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
+import math
 import queue
 import signal
 import sys
@@ -339,8 +341,9 @@ class TargetEmulator:
                 if self._rig is not None:
                     self._rig.stage.stop()
             case Fault():
-                self.faults.append(msg)
-                self._send(msg)
+                # a frame the receiver could not decode: a fault like any other, so the
+                # target stops and holds, as its Fault frame tells the host it has
+                self._fault(msg.code, msg.sample)
             case _:
                 pass
 
@@ -364,14 +367,16 @@ class TargetEmulator:
         assert self._rig is not None
         try:
             s = self._params.settings()
+            # the specs check each value alone; the detectors built from them check how
+            # values go together (and may refuse them): the fast loop must live on
+            self._rig.guard.configure(
+                s.detectors,
+                force_limit_N=s.force_limit_N,
+                fault_stall_s=s.fault_stall_s,
+                baseline=s.baseline,
+            )
         except (ValueError, MicropushError):
             return False
-        self._rig.guard.configure(
-            s.detectors,
-            force_limit_N=s.force_limit_N,
-            fault_stall_s=s.fault_stall_s,
-            baseline=s.baseline,
-        )
         return True
 
     def _tare(self, msg: Tare) -> TareAck:
@@ -408,7 +413,8 @@ class TargetEmulator:
         self._status = status
         self._reported = False
         self._state = "guarded_move"
-        return GuardedMoveAck(msg.move_id, "accepted", status.start_sample)
+        planned = min(65.535, math.ceil(status.planned_s * 1e3) / 1e3)
+        return GuardedMoveAck(msg.move_id, "accepted", status.start_sample, planned)
 
     def _start_run(self) -> None:
         self._end_run()
@@ -488,6 +494,11 @@ def run(args: argparse.Namespace) -> int:
             SocketcandServer(server_bus, channel=profile.can.channel, port=args.port) as server,
             TargetEmulator(bus, profile, experiment, seed=args.seed),
         ):
+            # a full collection of the ~200k objects of the imports and the warm-up holds
+            # every thread for ~0.1 s, far past the heartbeat timeout: collect them now,
+            # before any host is served, and keep them out of later collections
+            gc.collect()
+            gc.freeze()
             print(
                 f"rt-target emulator listening on 127.0.0.1:{server.port} "
                 f"(socketcand, channel {profile.can.channel})",

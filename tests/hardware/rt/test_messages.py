@@ -132,6 +132,10 @@ SIGNALS: dict[tuple[str, str], tuple[Setter, Place]] = {
         lambda v: GuardedMoveAck(1, "accepted", int(v)),
         ("start_sample", None),
     ),
+    ("GuardedMoveAck", "planned"): (
+        lambda v: GuardedMoveAck(1, "accepted", 5, v),
+        ("planned_s", None),
+    ),
     ("Setpoint", "counter"): (
         lambda v: Setpoint(int(v), (0.0, 0.0)),
         ("counter", None),
@@ -567,5 +571,5 @@ def test_telemetry_is_packed_as_the_dbc_says() -> None:
         assert back.force_N == pytest.approx(msg.force_N, abs=0.5e-12)
         assert back.stage_xy_m[0] == pytest.approx(msg.stage_xy_m[0], abs=0.5e-9)
         assert back.zero_drift_N == pytest.approx(msg.zero_drift_N, abs=0.5e-10)
-    with pytest.raises(CanRangeError, match="TelemetryForce.force"):
+    with pytest.raises(CanRangeError, match=r"TelemetryForce\.force"):
         encode(TelemetrySample(1, 3e-3, (0.0, 0.0)))
