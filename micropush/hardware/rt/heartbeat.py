@@ -21,6 +21,7 @@ import contextlib
 import json
 import os
 import select
+import socket
 import subprocess
 import sys
 import time
@@ -90,10 +91,67 @@ def start_beating(bus_kwargs: dict[str, Any], period_s: float) -> HeartbeatProce
     return HeartbeatProcess(bus_kwargs, period_s)
 
 
-def _serve(bus_kwargs: dict[str, Any], period_s: float) -> int:
-    import can
+class _SocketcandSender:
+    """Sends frames to a socketcand server without entering raw mode: ``< send >`` is
+    taken in the channel's default mode, and the server then sends this client none of
+    the bus's frames (a heartbeat needs to hear nothing, and 2000 frames a second it
+    never reads would only load the server)."""
 
-    bus = can.Bus(**bus_kwargs)
+    def __init__(self, host: str, port: int, channel: str, timeout_s: float) -> None:
+        self._sock = socket.create_connection((host, port), timeout=timeout_s)
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._expect(b"< hi >")
+        self._sock.sendall(f"< open {channel} >".encode("ascii"))
+        self._expect(b"< ok >")
+
+    def _expect(self, reply: bytes) -> None:
+        got = b""
+        while not got.endswith(b">"):
+            chunk = self._sock.recv(64)
+            if not chunk:
+                raise OSError("the socketcand server closed the connection")
+            got += chunk
+        if got.strip() != reply:
+            raise OSError(f"socketcand server answered {got!r}, expected {reply!r}")
+
+    def send(self, arbitration_id: int, data: bytes) -> None:
+        body = " ".join(f"{b:02X}" for b in data)
+        self._sock.sendall(f"< send {arbitration_id:03X} {len(data)} {body} >".encode("ascii"))
+
+    def shutdown(self) -> None:
+        self._sock.close()
+
+
+class _BusSender:
+    """Sends frames on a python-can bus (any interface another process can open)."""
+
+    def __init__(self, bus_kwargs: dict[str, Any], period_s: float) -> None:
+        import can
+
+        self._can = can
+        self._bus = can.Bus(**bus_kwargs)
+        self._timeout = period_s
+
+    def send(self, arbitration_id: int, data: bytes) -> None:
+        frame = self._can.Message(
+            arbitration_id=arbitration_id, data=data, is_extended_id=False, dlc=len(data)
+        )
+        try:
+            self._bus.send(frame, timeout=self._timeout)
+        except self._can.CanError as e:
+            raise OSError(str(e)) from None
+
+    def shutdown(self) -> None:
+        self._bus.shutdown()
+
+
+def _serve(bus_kwargs: dict[str, Any], period_s: float) -> int:
+    if bus_kwargs.get("interface") == "socketcand":
+        sender: _SocketcandSender | _BusSender = _SocketcandSender(
+            bus_kwargs["host"], bus_kwargs["port"], bus_kwargs["channel"], 2.0
+        )
+    else:
+        sender = _BusSender(bus_kwargs, period_s)
     stdin = sys.stdin.buffer.fileno()
     os.set_blocking(stdin, False)
     print("ready", flush=True)
@@ -113,17 +171,14 @@ def _serve(bus_kwargs: dict[str, Any], period_s: float) -> int:
                 kicked = now
             if now - kicked <= KICK_TIMEOUT_S:
                 counter = (counter + 1) & 0xFF
-                frame = can.Message(
-                    arbitration_id=HOST_HEARTBEAT_ID, data=[counter], is_extended_id=False, dlc=1
-                )
                 try:
-                    bus.send(frame, timeout=period_s)
-                except (can.CanError, OSError):
+                    sender.send(HOST_HEARTBEAT_ID, bytes([counter]))
+                except OSError:
                     return 1  # the link broke (the target went away): the host sees us end
             next_at += period_s
             time.sleep(max(0.0, next_at - time.monotonic()))
     finally:
-        bus.shutdown()
+        sender.shutdown()
 
 
 if __name__ == "__main__":

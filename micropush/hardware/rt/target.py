@@ -164,7 +164,19 @@ class TargetEmulator:
             return self
         warm = SimulatedRig(self.physics, self.experiment, self.seed)
         with warm:
-            warm.read(2)
+            # every path of the fast loop a run takes: the guard's bank, a tare, a
+            # guarded move with a force cap (a first call would hold the loop ~0.1 s)
+            warm.guard.configure(
+                self.profile.detectors,
+                force_limit_N=float(self.profile.limits.force),
+                fault_stall_s=float(self.profile.runtime.fault_stall),
+                baseline=self.profile.baseline,
+            )
+            warm.read(20)
+            warm.guard.tare(float(self.profile.sensor.noise_rms), 1e-7)
+            x, y = warm.stage.position()
+            warm.guard.move_until((x, y + 1e-6), 1e-4, {"contact"}, 5e-6)
+            warm.read(20)
         self._halt.clear()
         for name, target in (("rt-target-rx", self._receive), ("rt-target-loop", self._loop)):
             thread = threading.Thread(target=target, name=name, daemon=True)
