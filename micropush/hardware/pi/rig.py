@@ -148,7 +148,6 @@ class PiRig(RigBase):
         self._status: MoveStatus | None = None
         self._end: tuple[str, int] | None = None
         self._inside_since: int | None = None
-        self._setpoint = self.sim.pusher_start
         self.stage = _Stage(self, "stage")
         self.force = _Force(self, "force")
         self.camera = _Camera(self, "camera") if profile.force.camera is not None else None
@@ -290,7 +289,10 @@ class PiRig(RigBase):
         self._check_travel(target)
         if not (math.isfinite(speed_m_per_s) and speed_m_per_s > 0):
             raise HardwareError(f"PI stage: a move needs a speed > 0 m/s, got {speed_m_per_s}")
-        x0, y0 = self._setpoint
+        # from where the controller holds the stage now: the last target, or where a
+        # stop left it (STP and HLT make the position reached the target)
+        held = client.targets(list(self._axes))
+        x0, y0 = held[self._axes[0]], held[self._axes[1]]
         dx, dy = target[0] - x0, target[1] - y0
         distance = math.hypot(dx, dy)
         share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
@@ -314,7 +316,6 @@ class PiRig(RigBase):
         self._status = MoveStatus(target, speed_m_per_s, start, deadline, planned)
         self._end = None
         self._inside_since = None
-        self._setpoint = target
         return self._status
 
     def _settling(self, speed_m_per_s: float) -> float:

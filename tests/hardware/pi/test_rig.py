@@ -279,6 +279,33 @@ def test_stop_during_a_move_halts_the_stage(
     assert (here["1"], here["2"]) == pytest.approx(tuple(halted), abs=1e-12)
 
 
+def test_a_move_after_a_stop_runs_straight_from_where_the_stop_left_the_stage(
+    rig: PiRig,
+) -> None:
+    """A push stopped short (a contact) leaves the stage short of its target; the next
+    move's axis velocities are shared from where the stage is held, not from the old
+    target, so it arrives on time (a share from the old target would crawl along y)."""
+    start = np.array(rig.stage.position())
+    far = start + np.array([0.0, 500.0]) * UM
+    status = rig.stage.move((float(far[0]), float(far[1])), 1e-3)
+    for _ in range(200):
+        rig.read(BLOCK)
+        if rig.stage.position()[1] - start[1] > 50 * UM:
+            break
+    rig.stage.stop()
+    read_until_done(rig, status)
+    here = np.array(rig.stage.position())
+    target = here + np.array([40.0, 30.0]) * UM  # 50 um, short of the old target in y
+    second = rig.stage.move((float(target[0]), float(target[1])), 1e-3)
+    xy, _ = read_until_done(rig, second)
+    assert second.outcome == "arrived"
+    took = (second.stop_sample + 1 - second.start_sample) / rig.sample_rate_Hz  # type: ignore[operator]
+    assert took == pytest.approx(50 * UM / 1e-3, rel=0.2)
+    d = (target - here) / np.linalg.norm(target - here)
+    off_line = np.abs((xy[:, 0] - here[0]) * d[1] - (xy[:, 1] - here[1]) * d[0])
+    assert off_line.max() < 0.2 * UM
+
+
 @pytest.mark.parametrize(("axis", "side"), [(0, "high"), (1, "low")])
 def test_a_move_outside_the_travel_is_refused_before_anything_moves(
     rig: PiRig, client: GcsClient, axis: int, side: str
