@@ -678,6 +678,9 @@ class RtProfileSpec(ProfileSpec):
         return dict(self.experiment_settings)
 
     def with_settings(self, settings: dict[str, float]) -> Self:
+        refused = sorted(set(settings) - set(self.experiment_settings))
+        if refused:
+            raise ValueError(f"profile {self.name!r} takes no settings: {refused}")
         copy = self.model_copy()
         copy._given = dict(settings)
         return copy

@@ -14,7 +14,7 @@ from micropush.errors import ConfigError
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.report import read_truth
 from micropush.runtime import run_experiment
-from micropush.spec import PiProfileSpec, SettingsSpec, settings_problems
+from micropush.spec import PiProfileSpec, RtProfileSpec, SettingsSpec, settings_problems
 
 ROOT = Path(__file__).resolve().parents[2]
 OBLIQUE = ROOT / "tests" / "fixtures" / "oblique_push.yaml"
@@ -77,12 +77,16 @@ def test_an_unknown_setting_is_refused(tmp_path: Path, capsys: pytest.CaptureFix
 
 def test_a_profile_with_no_such_physics_allows_no_setting(tmp_path: Path) -> None:
     experiment = load_experiment(_with_settings(tmp_path, "  tip_friction: 0.5"))
-    pi = PiProfileSpec(name="lab_pi", kind="pi")
-    (problem,) = settings_problems(experiment, pi)
+    target = RtProfileSpec(name="lab_rt", kind="rt")  # a target that states no such physics
+    (problem,) = settings_problems(experiment, target)
     assert problem[0] == ("settings", "tip_friction")
     assert "does not let an experiment set tip_friction; it allows: none" in problem[1]
     with pytest.raises(ValueError):
-        pi.with_settings({"tip_friction": 0.5})
+        target.with_settings({"tip_friction": 0.5})
+    # a PI rig's simulated force source has a tip whose friction the experiment sets
+    pi = PiProfileSpec(name="lab_pi", kind="pi")
+    assert settings_problems(experiment, pi) == []
+    assert pi.with_settings({"tip_friction": 0.5}).tip_friction() == 0.5
 
 
 def test_the_api_checks_settings_too(tmp_path: Path) -> None:
