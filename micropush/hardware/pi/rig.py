@@ -34,6 +34,7 @@ import numpy as np
 
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.block import SampleBlock
+from micropush.hardware.device import ForceFacts, RigDevice, StatedForceSensor
 from micropush.hardware.pi.gcs import GcsClient
 from micropush.hardware.rig import RigBase
 from micropush.hardware.sim.follower import FollowingSimulation
@@ -47,17 +48,8 @@ MIN_AXIS_SPEED = 1e-9
 HOMING_SPEED = 2e-3
 
 
-class _Device:
-    def __init__(self, rig: PiRig, name: str) -> None:
-        self._rig = rig
-        self._name = name
-
-    @property
-    def name(self) -> str:
-        return self._name
-
-    def connect(self) -> None:
-        """Nothing to reach: a device of the host."""
+class _Device(RigDevice):
+    """A device of the host (nothing to reach of its own)."""
 
 
 class _Stage(_Device):
@@ -77,33 +69,6 @@ class _Stage(_Device):
 
     def position(self) -> tuple[float, float]:
         return self._rig.position
-
-
-class _Force(_Device):
-    """The simulated cantilever whose tip follows the stage."""
-
-    def identify(self) -> str:
-        return f"simulated cantilever following the stage (profile {self._rig.name!r})"
-
-    @property
-    def sample_rate_Hz(self) -> float:
-        return self._rig.sample_rate_Hz
-
-    @property
-    def noise_rms_N(self) -> float:
-        return float(self._rig.profile.force.sensor.noise_rms)
-
-    @property
-    def bandwidth_Hz(self) -> float:
-        return float(self._rig.profile.force.sensor.bandwidth)
-
-    @property
-    def stiffness_N_per_m(self) -> float:
-        return float(self._rig.profile.force.pusher.stiffness)
-
-    @property
-    def drift_N_per_sqrt_s(self) -> float:
-        return float(self._rig.profile.force.sensor.offset_drift)
 
 
 class _Camera(_Device):
@@ -149,7 +114,19 @@ class PiRig(RigBase):
         self._end: tuple[str, int] | None = None
         self._inside_since: int | None = None
         self.stage = _Stage(self, "stage")
-        self.force = _Force(self, "force")
+        f = profile.force
+        self.force = StatedForceSensor(
+            self,
+            "force",
+            ForceFacts(
+                self.sample_rate_Hz,
+                float(f.sensor.noise_rms),
+                float(f.sensor.bandwidth),
+                float(f.pusher.stiffness),
+                float(f.sensor.offset_drift),
+            ),
+            f"simulated cantilever following the stage (profile {self.name!r})",
+        )
         self.camera = _Camera(self, "camera") if profile.force.camera is not None else None
         self.guard = None
         self.rotation = None

@@ -38,6 +38,7 @@ import numpy as np
 
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.block import Frame, SampleBlock
+from micropush.hardware.device import ForceFacts, RigDevice, StatedForceSensor
 from micropush.hardware.rig import RigBase
 from micropush.hardware.rt.heartbeat import HeartbeatProcess, start_beating
 from micropush.hardware.rt.messages import (
@@ -129,17 +130,8 @@ def open_bus(can_spec: Any, timeout_s: float) -> can.BusABC:
         ) from None
 
 
-class _Device:
-    def __init__(self, rig: RtTargetRig, name: str) -> None:
-        self._rig = rig
-        self._name = name
-
-    @property
-    def name(self) -> str:
-        return self._name
-
-    def connect(self) -> None:
-        """The link connects for every device of the target."""
+class _Device(RigDevice):
+    """A device of the target: the link connects for every one of them."""
 
 
 class _Link(_Device):
@@ -163,28 +155,6 @@ class _Stage(_Device):
 
     def position(self) -> tuple[float, float]:
         return self._rig.position
-
-
-class _Force(_Device):
-    @property
-    def sample_rate_Hz(self) -> float:
-        return self._rig.sample_rate_Hz
-
-    @property
-    def noise_rms_N(self) -> float:
-        return float(self._rig.profile.sensor.noise_rms)
-
-    @property
-    def bandwidth_Hz(self) -> float:
-        return float(self._rig.profile.sensor.bandwidth)
-
-    @property
-    def stiffness_N_per_m(self) -> float:
-        return float(self._rig.profile.sensor.stiffness)
-
-    @property
-    def drift_N_per_sqrt_s(self) -> float:
-        return float(self._rig.profile.sensor.offset_drift)
 
 
 class _Camera(_Device):
@@ -280,7 +250,19 @@ class RtTargetRig(RigBase):
         self._last_event: dict[str, Event] = {}
         self._link = _Link(self, "target")
         self.stage = _Stage(self, "stage")
-        self.force = _Force(self, "force")
+        sensor = profile.sensor
+        self.force = StatedForceSensor(
+            self,
+            "force",
+            ForceFacts(
+                self.sample_rate_Hz,
+                float(sensor.noise_rms),
+                float(sensor.bandwidth),
+                float(sensor.stiffness),
+                float(sensor.offset_drift),
+            ),
+            f"the target's force chain, as profile {self.name!r} states it",
+        )
         self.guard = _Guard(self, "guard")
         self.camera = _Camera(self, "camera") if profile.vision is not None else None
         self.rotation = None
