@@ -702,7 +702,10 @@ class Executor:
                     if not self.on_device:
                         self.rig.stage.stop()
                 if safety is None:
-                    safety = next((e for e in hits if e.type in SAFETY_EVENTS), None)
+                    # watched on every sample, whether it falls in the move or after it
+                    safety = next((e for e in events if e.type in SAFETY_EVENTS), None)
+                    if safety is not None and not self.on_device:
+                        self.rig.stage.stop()
         finally:
             self._in_move = False
         travel = float(np.hypot(*(final - at_event)))
@@ -786,6 +789,8 @@ class Executor:
         if not self._in_move:
             for e in events:
                 if e.type in SAFETY_EVENTS:
+                    if not self.on_device:
+                        self.rig.stage.stop()
                     self._abort_on(e)
             if self._stop_requested():
                 self._interrupt()

@@ -48,6 +48,8 @@ from micropush.signals.detectors import (
 from micropush.signals.events import SAFETY_EVENTS, Event
 
 __all__ = [
+    "ENDS_MOVE",
+    "SAFETY",
     "SIGNAL_RAW",
     "SIGNAL_TARED",
     "SIGNAL_ZEROED",
@@ -58,6 +60,9 @@ __all__ = [
 
 #: Which signal a detector of the bank sees.
 SIGNAL_ZEROED, SIGNAL_TARED, SIGNAL_RAW = 0, 1, 2
+#: What a detector's event does to the stage (:meth:`DetectorBank.stops`): it ends the
+#: move that waits for it, or, a safety event, it stops the stage whatever it does.
+ENDS_MOVE, SAFETY = 1, 2
 
 #: The most kernel parameters of any detector kind (the envelope's).
 _MAX_PARAMS = 39
@@ -292,10 +297,16 @@ class DetectorBank:
             self.params[j, : len(d.params)] = [float(p) for p in d.params]
 
     def stops(self, until: Collection[str]) -> np.ndarray:
-        """Per detector, whether its event ends a move waiting for ``until`` (the force
-        limit and faults always do)."""
-        ending = set(until) | set(SAFETY_EVENTS)
-        return np.array([d.event in ending for d in self.detectors], dtype=np.bool_)
+        """Per detector, what its event does to the stage while a move waits for
+        ``until``: :data:`SAFETY` for the force limit and faults (they stop the stage at
+        any time, moving or not), :data:`ENDS_MOVE` for an event in ``until``, else 0."""
+        return np.array(
+            [
+                SAFETY if d.event in SAFETY_EVENTS else ENDS_MOVE if d.event in until else 0
+                for d in self.detectors
+            ],
+            dtype=np.int8,
+        )
 
     def event(self, row: np.ndarray, t: np.ndarray, first_sample: int = 0) -> Event:
         """The :class:`Event` of one row written by :func:`bank_sample` for a block with

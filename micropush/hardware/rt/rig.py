@@ -68,12 +68,20 @@ from micropush.hardware.status import MoveStatus
 from micropush.mechanics.geometry import to_world
 from micropush.signals.events import Event
 
-__all__ = ["RtTargetRig", "bus_kwargs", "open_bus"]
+__all__ = ["SAFETY_FAULTS", "RtTargetRig", "bus_kwargs", "open_bus"]
 
 # python-can's socketcand client warns of every TCP read that ends inside a frame, and
 # logs a traceback when the connection breaks: the rig reports a failing bus itself
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.CRITICAL)
 
+#: The target's faults that are the safety events of its fast loop (the force limit, a
+#: sensor fault): each reaches the runtime as that event, on its sample, as a host guard's
+#: would; the kind of sensor fault is the event's detail.
+SAFETY_FAULTS: dict[str, str] = {
+    "force_limit": "",
+    "nan": "non-finite sample",
+    "sensor_stall": "stalled or silent sensor",
+}
 #: How long the host waits for an acknowledgement, s.
 ACK_TIMEOUT_S = 1.0
 #: The interpreter's thread switch interval while a target is open, s: Python's default
@@ -243,6 +251,7 @@ class RtTargetRig(RigBase):
         self._events: deque[EventReport] = deque()
         self._acks: dict[tuple[str, Any], Any] = {}
         self._faults: list[Fault] = []
+        self._safety: deque[Fault] = deque()
         self._lost: str | None = None
         self._heard = 0.0
         self._sent_last = 0.0
@@ -383,6 +392,10 @@ class RtTargetRig(RigBase):
             self._position = (float(arr[-1, 2]), float(arr[-1, 3]))
         zero = np.array([self._zero_at(int(s)) for s in arr[:, 0]]) + arr[:, 4]
         t = (arr[:, 0] + 1.0) * self.dt
+        with self._lock:
+            safety = self._take_safety(s0, end, arr)
+        if safety:
+            events = tuple(sorted((*events, *safety), key=lambda e: e.sample))
         self._update_move(end)
         return SampleBlock(
             first_sample=s0,
@@ -633,6 +646,8 @@ class RtTargetRig(RigBase):
                     move = self._move
                     if move is not None and msg.move_id == move.move_id:
                         move.end = msg
+                case Fault() if msg.code in SAFETY_FAULTS:
+                    self._safety.append(msg)
                 case Fault():
                     self._faults.append(msg)
                 case _:
@@ -717,6 +732,25 @@ class RtTargetRig(RigBase):
             event = Event(ev.type, (ev.sample + 1) * self.dt, detector, ev.value_N, ev.sample)
             self._last_event[ev.type] = event
             out.append(event)
+        return tuple(out)
+
+    def _take_safety(self, s0: int, end: int, rows: np.ndarray) -> tuple[Event, ...]:
+        """The target's safety faults that fell before ``end`` as the events its fast
+        loop found (the force limit on the force less the tare, a sensor fault on the
+        reading), valued from the telemetry ``rows`` of samples ``s0`` to ``end``."""
+        out = []
+        while self._safety and self._safety[0].sample < end:
+            fault = self._safety.popleft()
+            k = fault.sample - s0
+            reading = float(rows[k, 1]) if 0 <= k < len(rows) else math.nan
+            t = (fault.sample + 1) * self.dt
+            if fault.code == "force_limit":
+                value = abs(reading - self._zero_at(fault.sample))
+                out.append(Event("force_limit", t, "safety", value, fault.sample))
+            else:
+                out.append(
+                    Event("fault", t, "fault", reading, fault.sample, SAFETY_FAULTS[fault.code])
+                )
         return tuple(out)
 
     def _take_frames(self, end: int) -> tuple[Frame, ...]:

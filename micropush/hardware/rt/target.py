@@ -348,7 +348,9 @@ class TargetEmulator:
             elif ev.type == "force_limit":
                 self._fault("force_limit", ev.sample)
             elif ev.type == "fault":
-                self._fault("nan" if "nan" in ev.detail else "sensor_stall", ev.sample)
+                self._fault(
+                    "nan" if ev.detail == "non-finite sample" else "sensor_stall", ev.sample
+                )
         status = self._status
         if status is not None and status.done and not self._reported:
             self._reported = True

@@ -4,7 +4,8 @@ Each sample, in the order a realtime target runs them: the stage advances (slowi
 stop from the sample a stop was commanded for), the world moves with the stage's carriage,
 the sensor reads the cantilever, and, when the rig guards on the device, the detector
 bank sees the reading. The first event that ends the guarded move commands the stop
-``latency`` samples later. Nothing is ever undone: the loop only runs forward.
+``latency`` samples later; a safety event (the force limit, a sensor fault) does so at any
+time, between moves too. Nothing is ever undone: the loop only runs forward.
 
 ``ctl`` (float64[7]) is the loop's control state, shared with :class:`SimulatedRig`:
 the sample from which the stage stops (-1: none), how and on which sample the last
@@ -19,7 +20,7 @@ from numba import njit
 from micropush.hardware.sim.sensor import sensor_sample
 from micropush.hardware.sim.stage import stage_sample
 from micropush.mechanics._pushing_kernel import world_sample
-from micropush.signals.bank import bank_sample
+from micropush.signals.bank import ENDS_MOVE, SAFETY, bank_sample
 
 __all__ = [
     "CTL_ENDED",
@@ -105,16 +106,21 @@ def run_block(
             zero, n_ev = bank_sample(
                 f, (g + 1) * dt, zs, zp, codes, params, states, sig, xs, ts, ev_out, n_ev, k
             )
-            # a move that has ended (arrived, stopped) is not ended by a later event
-            if ctl[CTL_FIRED_SAMPLE] < 0.0 and (ctl[CTL_ENDED] == 0.0 or g <= ctl[CTL_END_SAMPLE]):
-                for r in range(first, n_ev):
-                    if stops[int(ev_out[r, 1])]:
+            # a move that has ended (arrived, stopped) is not ended by a later event; a
+            # safety event stops the stage all the same, moving or not
+            running = ctl[CTL_FIRED_SAMPLE] < 0.0 and (
+                ctl[CTL_ENDED] == 0.0 or g <= ctl[CTL_END_SAMPLE]
+            )
+            for r in range(first, n_ev):
+                what = stops[int(ev_out[r, 1])]
+                if what == SAFETY or (what == ENDS_MOVE and running):
+                    if running:
                         ctl[CTL_FIRED_SAMPLE] = g
                         ctl[CTL_FIRED_ROW] = r
-                        at = g + ctl[CTL_LATENCY]
-                        if ctl[CTL_STOP_AT] < 0.0 or at < ctl[CTL_STOP_AT]:
-                            ctl[CTL_STOP_AT] = at
-                        break
+                        running = False
+                    at = g + ctl[CTL_LATENCY]
+                    if ctl[CTL_STOP_AT] < 0.0 or at < ctl[CTL_STOP_AT]:
+                        ctl[CTL_STOP_AT] = at
         o_force[k] = f
         o_zero[k] = zero
         o_spring[k] = sy

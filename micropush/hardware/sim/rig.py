@@ -332,7 +332,7 @@ class SimulatedRig(RigBase):
         self._ctl[CTL_LATENCY] = round(profile.guard.latency * self.sample_rate_Hz)
         self._link_n = round(profile.guard.link_latency * self.sample_rate_Hz)
         self._bank: DetectorBank | None = None
-        self._stops = np.zeros(0, dtype=np.bool_)
+        self._stops = np.zeros(0, dtype=np.int8)
         self._status: MoveStatus | None = None
         self._fired: Event | None = None
         self._timed_out = False
@@ -543,4 +543,4 @@ class SimulatedRig(RigBase):
 
 
 _EMPTY_BANK = DetectorBank([], 10_000.0, force_limit=1.0, fault_stall=1.0)
-_NO_STOPS = np.zeros(2, dtype=np.bool_)
+_NO_STOPS = np.zeros(2, dtype=np.int8)
