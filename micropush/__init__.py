@@ -12,8 +12,7 @@ from micropush.errors import (
     RunError,
     SafetyViolation,
 )
-
-__version__ = "0.1.0"
+from micropush.version import __version__
 
 # Loading YAML and running experiments are re-exported lazily, so that importing the
 # package (or running ``micropush validate``) does not compile the simulator.

@@ -17,10 +17,10 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 
-from micropush import __version__
 from micropush.errors import ConfigError, Issue, MicropushError
 from micropush.loader import load_any
 from micropush.spec import ExperimentSpec, MachineSpec, MacroSpec, ProfileSpec, RunUseSpec
+from micropush.version import __version__
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -106,8 +106,8 @@ def _run(args: argparse.Namespace) -> int:
     """Run an experiment on a hardware profile and record it in a run directory."""
     from pathlib import Path
 
+    from micropush.hardware.sim.compile_notice import compile_notice
     from micropush.loader import load_run, resolve_macro
-    from micropush.report.compile_notice import compile_notice
     from micropush.report.progress import RunProgress
     from micropush.runtime.interrupt import catch_signals
     from micropush.runtime.session import run_experiment
@@ -401,7 +401,13 @@ def _bench_fuzz(args: argparse.Namespace) -> int:
             (keep / f"{len(list(keep.iterdir())):05d}-{source.name}").write_bytes(data)
 
     jobs = args.jobs or os.cpu_count() or 1
-    figures = bench_fuzz(n=args.n, seed=args.first_seed or 0, on_failure=failed, jobs=jobs)
+    figures = bench_fuzz(
+        f"{main.__module__}:{main.__name__}",
+        n=args.n,
+        seed=args.first_seed or 0,
+        on_failure=failed,
+        jobs=jobs,
+    )
     return _print_figures(figures, args.json)
 
 
@@ -418,8 +424,7 @@ def _bench_detectors(args: argparse.Namespace) -> int:
     jobs = args.jobs or os.cpu_count() or 1
     cache = Path(args.cache) if args.cache else None
     if args.tune_page_hinkley:
-        from micropush.bench.baselines import tune_page_hinkley
-        from micropush.bench.detectors import TUNING_SEEDS
+        from micropush.bench.detectors import TUNING_SEEDS, tune_page_hinkley
         from micropush.bench.traces import traces_for
         from micropush.loader import resolve_profile
 
@@ -759,8 +764,8 @@ def _plot(args: argparse.Namespace) -> int:
     """Plot a run directory: force.png, path.png and (simulator) pose.png."""
     from pathlib import Path
 
+    from micropush.record import SIGNALS_FILE, SUMMARY_FILE
     from micropush.report.plot import plot_run
-    from micropush.report.summary import SIGNALS_FILE, SUMMARY_FILE
 
     run_dir = Path(args.run_dir)
     if (run_dir / SIGNALS_FILE).is_file() and not (run_dir / SUMMARY_FILE).is_file():
@@ -848,8 +853,8 @@ def _check_profile(args: argparse.Namespace) -> int:
 
 #: Emulated controllers: name -> (module with ``main(argv)``, what it emulates).
 EMULATORS = {
-    "pi-gcs": ("micropush.hardware.pi.emulator", "a PI E-727 GCS2 controller on TCP"),
-    "rt-target": ("micropush.hardware.rt.target", "a realtime target over CAN (socketcand)"),
+    "pi-gcs": ("micropush.emulate.pi_gcs", "a PI E-727 GCS2 controller on TCP"),
+    "rt-target": ("micropush.emulate.rt_target", "a realtime target over CAN (socketcand)"),
 }
 
 

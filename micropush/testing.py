@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 import yaml
 
-from micropush.report.summary import Summary, read_events, read_summary, read_truth
+from micropush.record import Summary, read_events, read_summary, read_truth
 
 __all__ = ["DEFAULT_SCENE", "DEFAULT_WORKPIECE", "Lab", "LabRun", "micropush_lab"]
 

@@ -13,41 +13,117 @@ import micropush
 
 PACKAGE = Path(micropush.__file__).parent
 
-# layer -> layers it must never import (DESIGN.md, "Data flow")
-FORBIDDEN = {
-    "mechanics": {"runtime", "hardware", "fsm", "cli", "signals", "spec", "loader"},
-    "signals": {"runtime", "hardware", "fsm", "cli"},
-    "spec": {"runtime", "hardware", "fsm", "cli"},
-    "hardware": {"runtime", "fsm", "cli"},
-    "fsm": {"hardware", "cli"},
-}
+#: The layers, lowest first: a module may import its own layer and the layers before it,
+#: never one after it (DESIGN.md, "Data flow"). Each name is a module or a package of
+#: micropush; ``micropush`` itself (its ``__init__``) re-exports from the lowest ones.
+LAYERS: tuple[str, ...] = (
+    "version",
+    "errors",
+    "events",
+    "units",
+    "resources",
+    "mechanics",
+    "spec",
+    "signals",
+    "record",
+    "fsm",
+    "hardware",
+    "loader",
+    "runtime",
+    "emulate",
+    "report",
+    "bench",
+    "testing",
+    "cli",
+    "__main__",
+)
+RANK = {name: k for k, name in enumerate(LAYERS)}
 
 
-def _layer(module: str) -> str | None:
-    parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[0] == "micropush" else None
-
-
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    found: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.add(node.module)
+def _modules() -> dict[str, Path]:
+    """Every module of the package by its dotted name (a package by its own name)."""
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = ["micropush", *path.relative_to(PACKAGE).with_suffix("").parts]
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        found[".".join(parts)] = path
     return found
 
 
-@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+MODULES = _modules()
+
+
+def _imports(name: str) -> set[str]:
+    """The micropush modules ``name`` imports, at its top or inside a function, relative
+    imports resolved; ``from package import name`` counts as importing ``package.name``
+    where that is a module."""
+    path = MODULES[name]
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            targets = [module, *(f"{module}.{alias.name}" for alias in node.names)]
+        else:
+            continue
+        found.update(t for t in targets if t in MODULES and t != name)
+    return found
+
+
+GRAPH = {name: _imports(name) for name in MODULES}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "micropush"
+
+
+def test_every_module_is_in_a_layer() -> None:
+    unplaced = sorted({_layer(m) for m in MODULES} - set(LAYERS) - {"micropush"})
+    assert not unplaced, f"modules in no layer of LAYERS: {unplaced}"
+
+
+@pytest.mark.parametrize("layer", LAYERS)
 def test_layers_import_only_downwards(layer: str) -> None:
-    bad = []
-    for path in sorted((PACKAGE / layer).rglob("*.py")):
-        for module in _imports(path):
-            target = _layer(module)
-            if target in FORBIDDEN[layer]:
-                bad.append(f"{path.relative_to(PACKAGE)} imports {module}")
+    bad = [
+        f"{module} imports {target} (layer {_layer(target)!r} is above {layer!r})"
+        for module, targets in sorted(GRAPH.items())
+        if _layer(module) == layer
+        for target in sorted(targets)
+        if _layer(target) != "micropush" and RANK[_layer(target)] > RANK[layer]
+    ]
     assert not bad, "\n".join(bad)
+
+
+def test_the_package_root_imports_only_the_lowest_layers() -> None:
+    assert {_layer(t) for t in GRAPH["micropush"]} <= {"version", "errors"}
+
+
+def test_there_are_no_import_cycles() -> None:
+    # depth-first search over the module graph, function-level imports included
+    state: dict[str, int] = {}
+    cycles: list[list[str]] = []
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(GRAPH[node]):
+            if state.get(nxt) == 1:
+                cycles.append([*path[path.index(nxt) :], nxt])
+            elif nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = 2
+
+    for name in sorted(GRAPH):
+        if name not in state:
+            visit(name, [name])
+    assert not cycles, "\n".join(" -> ".join(c) for c in cycles)
 
 
 def _packages() -> list[str]:

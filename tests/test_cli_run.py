@@ -16,7 +16,7 @@ import pytest
 
 from micropush.cli import main
 from micropush.loader import load_experiment, resolve_profile
-from micropush.report.summary import (
+from micropush.record import (
     compare_runs,
     read_events,
     read_frames,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report import read_events, read_signals, read_truth
+from micropush.record import read_events, read_signals, read_truth
 from micropush.runtime import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

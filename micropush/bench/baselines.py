@@ -5,7 +5,8 @@ a stream and reports a lasting shift. Here it sees the force as the runtime's de
 do (less its zero), averaged to 1 kHz, in µN: ``up`` for contact and obstacles, ``down``
 for the loss of the object. Its settings (:data:`PAGE_HINKLEY`) were chosen on the
 tuning seeds (0-19) of the default operating point only, with 60 s of free air, by
-:func:`tune_page_hinkley` (``micropush bench detectors --tune-page-hinkley``), as a lab
+:func:`micropush.bench.detectors.tune_page_hinkley` (``micropush bench detectors
+--tune-page-hinkley``), as a lab
 would tune it once.
 
 river is an optional dependency (the ``bench`` extra): without it the baseline is left
@@ -15,22 +16,20 @@ out of the benches and they say so.
 from __future__ import annotations
 
 import importlib.util
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from micropush.signals.events import Event
+from micropush.events import Event
 
 __all__ = [
     "PAGE_HINKLEY",
     "PageHinkleyDetector",
     "page_hinkley_set",
     "river_installed",
-    "tune_page_hinkley",
 ]
 
 #: Per event: (mode, delta, threshold, alpha) of river's PageHinkley over 1 kHz means, µN.
@@ -96,43 +95,3 @@ def page_hinkley_set(
     return {
         event: (lambda e=event, s=chosen[event]: PageHinkleyDetector(e, *s)) for event in chosen
     }
-
-
-#: The grid :func:`tune_page_hinkley` searches: delta and threshold in µN, alpha.
-DELTAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
-THRESHOLDS = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
-ALPHAS = (0.999, 0.9999)
-_MODES = {"contact": "up", "obstacle": "up", "loss_of_object": "down"}
-
-
-def tune_page_hinkley(traces: Sequence[Any]) -> dict[str, tuple[str, float, float, float]]:
-    """The Page-Hinkley settings per event that a lab would pick on ``traces``: the
-    fewest errors (misses plus false alarms), then the fewest false alarms, then the
-    shortest delay p95."""
-    from micropush.bench.detectors import OfflineSet, score
-
-    out: dict[str, tuple[str, float, float, float]] = {}
-    for event, mode in _MODES.items():
-        best: tuple[tuple[float, float, float], tuple[str, float, float, float]] | None = None
-        for delta in DELTAS:
-            for threshold in THRESHOLDS:
-                for alpha in ALPHAS:
-                    setting = (mode, delta, threshold, alpha)
-                    s = score(
-                        traces,
-                        OfflineSet(
-                            {event: lambda e=event, st=setting: PageHinkleyDetector(e, *st)}
-                        ),
-                        event,
-                    )
-                    p95 = s.figures()["delay_ms_p95"]
-                    key = (
-                        float(s.false_alarms + s.truths - s.hits),
-                        float(s.false_alarms),
-                        p95 if math.isfinite(p95) else math.inf,
-                    )
-                    if best is None or key < best[0]:
-                        best = (key, setting)
-        assert best is not None
-        out[event] = best[1]
-    return out

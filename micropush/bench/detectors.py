@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
+from micropush.bench.baselines import PageHinkleyDetector, page_hinkley_set, river_installed
 from micropush.bench.traces import (
     CONDITIONS,
     Condition,
@@ -58,16 +59,19 @@ from micropush.bench.traces import (
     traces_for,
 )
 from micropush.errors import ConfigError, Issue
+from micropush.events import SIGNAL_EVENTS
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
 from micropush.signals.detectors import CusumDetector, LevelDetector, RatioDetector
-from micropush.signals.events import SIGNAL_EVENTS
 from micropush.signals.replay import replay
 
 __all__ = [
+    "ALPHAS",
+    "DELTAS",
     "EVENTS",
     "SCORING_SEED",
     "TARGETS",
+    "THRESHOLDS",
     "TUNING_SEEDS",
     "BankSet",
     "OfflineSet",
@@ -81,6 +85,7 @@ __all__ = [
     "physical_bounds",
     "release_bound",
     "score",
+    "tune_page_hinkley",
     "window",
 ]
 
@@ -174,8 +179,6 @@ class OfflineSet:
 
 def detector_sets(profile: Any) -> dict[str, Any]:
     """Each named set with one fixed setting. ``micropush`` is the profile's own."""
-    from micropush.bench.baselines import page_hinkley_set
-
     fs = float(profile.sample_rate)
     sets: dict[str, Any] = {
         "paper_ratio": OfflineSet(
@@ -646,8 +649,6 @@ def bench_detectors(
         },
         "worst": _worst(per, BEST),
     }
-    from micropush.bench.baselines import river_installed
-
     if not river_installed():
         out["left_out"] = ["page_hinkley: river is not installed (pip install 'micropush[bench]')"]
     if throughput:
@@ -848,3 +849,41 @@ def format_report(report: dict[str, Any]) -> str:
             f"500-sample blocks, {tp['per_sample_call']:.3g} one sample per call"
         )
     return "\n".join(lines)
+
+
+#: The grid :func:`tune_page_hinkley` searches: delta and threshold in µN, alpha.
+DELTAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+THRESHOLDS = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
+ALPHAS = (0.999, 0.9999)
+_MODES = {"contact": "up", "obstacle": "up", "loss_of_object": "down"}
+
+
+def tune_page_hinkley(traces: Sequence[Any]) -> dict[str, tuple[str, float, float, float]]:
+    """The Page-Hinkley settings per event that a lab would pick on ``traces``: the
+    fewest errors (misses plus false alarms), then the fewest false alarms, then the
+    shortest delay p95."""
+    out: dict[str, tuple[str, float, float, float]] = {}
+    for event, mode in _MODES.items():
+        best: tuple[tuple[float, float, float], tuple[str, float, float, float]] | None = None
+        for delta in DELTAS:
+            for threshold in THRESHOLDS:
+                for alpha in ALPHAS:
+                    setting = (mode, delta, threshold, alpha)
+                    s = score(
+                        traces,
+                        OfflineSet(
+                            {event: lambda e=event, st=setting: PageHinkleyDetector(e, *st)}
+                        ),
+                        event,
+                    )
+                    p95 = s.figures()["delay_ms_p95"]
+                    key = (
+                        float(s.false_alarms + s.truths - s.hits),
+                        float(s.false_alarms),
+                        p95 if math.isfinite(p95) else math.inf,
+                    )
+                    if best is None or key < best[0]:
+                        best = (key, setting)
+        assert best is not None
+        out[event] = best[1]
+    return out

@@ -36,8 +36,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from micropush.record import SIGNALS_FILE, SUMMARY_FILE, read_summary
 from micropush.report.check import record_problems
-from micropush.report.summary import SIGNALS_FILE, SUMMARY_FILE, read_summary
 from micropush.resources import builtin_file
 
 __all__ = ["bench_disk_full", "bench_interrupt"]

@@ -5,7 +5,8 @@ Every shipped experiment, macro and hardware profile is mutated at random
 non-finite or huge numbers, wrong or exploding units, long strings, deep nesting or huge
 counts; the structure changed; the text cut short, re-encoded (Latin-1, UTF-16), filled
 with control bytes or given an alias bomb. Each input goes through ``micropush
-validate`` in this process (:func:`decide`), and an experiment that validates has its
+validate`` in this process (:func:`decide`, given the command line's entry point, which
+sits above the benches), and an experiment that validates has its
 simulated rig built as well (where a count's size would show). The verdict holds if the
 exit status is 0 or 2, no traceback or ``internal error`` is printed, and the input is
 decided within :data:`TIME_LIMIT_S`; the process's peak resident memory is reported.
@@ -17,6 +18,7 @@ worker processes of :data:`CHUNK` inputs each.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import json
 import math
@@ -27,7 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -40,9 +42,11 @@ from micropush.resources import KINDS, builtin_dir
 
 __all__ = [
     "TIME_LIMIT_S",
+    "Command",
     "Verdict",
     "bench_fuzz",
     "decide",
+    "entry",
     "mutate",
     "shipped_files",
     "warm_up",
@@ -50,6 +54,9 @@ __all__ = [
 
 #: Seconds within which every input must be decided.
 TIME_LIMIT_S = 2.0
+
+#: A command line's entry: its arguments in, its exit status out (``micropush.cli.main``).
+Command = Callable[[Sequence[str]], int]
 
 _WRONG_VALUES: tuple[Any, ...] = (
     None,
@@ -269,11 +276,10 @@ def _deadline(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def decide(path: Path, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
-    """Validate ``path`` as ``micropush validate`` does (and build the simulated rig of an
-    experiment that validates); time it and capture what it prints."""
-    from micropush.cli import main
-
+def decide(path: Path, command: Command, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
+    """Validate ``path`` with ``command(["validate", path])``, as ``micropush validate``
+    does (and build the simulated rig of an experiment that validates); time it and
+    capture what it prints."""
     out, err = io.StringIO(), io.StringIO()
     t0 = time.perf_counter()
     try:
@@ -282,7 +288,7 @@ def decide(path: Path, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
             contextlib.redirect_stdout(out),
             contextlib.redirect_stderr(err),
         ):
-            status = main(["validate", str(path)])
+            status = command(["validate", str(path)])
             if status == 0:
                 _build_rig(path)
     except _TooLong:
@@ -293,11 +299,18 @@ def decide(path: Path, hang_after_s: float = 5 * TIME_LIMIT_S) -> Verdict:
     return Verdict(status, seconds, "Traceback" in text or "internal error" in text, text[-2000:])
 
 
-def warm_up() -> None:
+def warm_up(command: Command) -> None:
     """Decide each shipped file once, untimed: the first rig built in a process loads
     (or, on a fresh install, compiles) the simulator's kernels, which is no input's cost."""
     for source in shipped_files():
-        decide(source, hang_after_s=600.0)
+        decide(source, command, hang_after_s=600.0)
+
+
+def entry(name: str) -> Command:
+    """The command line named ``"module:function"``."""
+    module, _, attr = name.partition(":")
+    command: Command = getattr(importlib.import_module(module), attr)
+    return command
 
 
 def _build_rig(path: Path) -> None:
@@ -327,12 +340,12 @@ def _peak_rss_mb() -> float:
 CHUNK = 500
 
 
-def _chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
+def _chunk(seed: int, index: int, n: int, work: Path, command: Command) -> dict[str, Any]:
     """Decide ``n`` inputs drawn from the stream ``(seed, index)``; each input is written
     to ``work`` before it is decided, so the one that kills a worker is known."""
     rng = random.Random(f"{seed}:{index}")
     files = shipped_files()
-    warm_up()
+    warm_up(command)
     counts = {"tracebacks": 0, "exit3": 0, "other_exit": 0, "slow": 0}
     max_s = 0.0
     failures: list[dict[str, Any]] = []
@@ -343,7 +356,7 @@ def _chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
         for old in work.glob("input-*"):
             old.unlink()
         path.write_bytes(data)
-        verdict = decide(path)
+        verdict = decide(path, command)
         max_s = max(max_s, verdict.seconds)
         counts["tracebacks"] += verdict.traceback
         counts["exit3"] += verdict.status == 3
@@ -365,18 +378,18 @@ def _chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
 
 
 def _worker(argv: list[str]) -> None:
-    """Entry of a worker process: ``SEED INDEX N WORKDIR``; writes ``result.json``."""
+    """Entry of a worker process: ``SEED INDEX N WORKDIR ENTRY``; writes ``result.json``."""
     seed, index, n, work = int(argv[0]), int(argv[1]), int(argv[2]), Path(argv[3])
-    result = _chunk(seed, index, n, work)
+    result = _chunk(seed, index, n, work, entry(argv[4]))
     (work / "result.json").write_text(json.dumps(result), encoding="utf-8")
 
 
-def _run_chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
+def _run_chunk(seed: int, index: int, n: int, work: Path, command: str) -> dict[str, Any]:
     """One chunk in a fresh process; a worker that dies is a crash, its input kept."""
     work.mkdir(parents=True)
     code = "import sys; from micropush.bench.fuzz import _worker; _worker(sys.argv[1:])"
     proc = subprocess.run(
-        [sys.executable, "-c", code, str(seed), str(index), str(n), str(work)],
+        [sys.executable, "-c", code, str(seed), str(index), str(n), str(work), command],
         capture_output=True,
         text=True,
         check=False,
@@ -410,14 +423,15 @@ def _run_chunk(seed: int, index: int, n: int, work: Path) -> dict[str, Any]:
 
 
 def bench_fuzz(
+    command: str,
     n: int = 1000,
     seed: int = 0,
     on_failure: Callable[[Path, bytes, Verdict], None] | None = None,
     jobs: int = 1,
 ) -> dict[str, Any]:
-    """Decide ``n`` mutated inputs, :data:`CHUNK` per fresh worker process, ``jobs`` at a
-    time; count tracebacks, exit-3s, slow inputs and crashed workers, and the workers'
-    peak memory."""
+    """Decide ``n`` mutated inputs with the command line ``command`` (``"module:function"``,
+    see :func:`entry`), :data:`CHUNK` per fresh worker process, ``jobs`` at a time; count
+    tracebacks, exit-3s, slow inputs and crashed workers, and the workers' peak memory."""
     from concurrent.futures import ThreadPoolExecutor
 
     sizes = [min(CHUNK, n - start) for start in range(0, n, CHUNK)]
@@ -429,7 +443,7 @@ def bench_fuzz(
         ThreadPoolExecutor(max_workers=jobs) as pool,
     ):
         futures = [
-            pool.submit(_run_chunk, seed, k, size, Path(tmp) / f"chunk{k}")
+            pool.submit(_run_chunk, seed, k, size, Path(tmp) / f"chunk{k}", command)
             for k, size in enumerate(sizes)
         ]
         for future in futures:

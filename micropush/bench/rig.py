@@ -34,11 +34,11 @@ from typing import Any
 import can
 import numpy as np
 
+from micropush.emulate import rt_target as target_module
+from micropush.emulate.rt_target import TargetEmulator
 from micropush.hardware.registry import make_rig
-from micropush.hardware.rt import target as target_module
 from micropush.hardware.rt.messages import EventReport, ParamSet
 from micropush.hardware.rt.rig import RtTargetRig
-from micropush.hardware.rt.target import TargetEmulator
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.resources import builtin_file
 
@@ -386,7 +386,7 @@ def bench_profiles(
     successes. With ``macros``, the experiment once with each of them as its ``run`` (its
     arguments kept) instead of its own; the targets' worlds are the experiment's scene
     with each seed. ``load`` busy processes run meanwhile (see :func:`cpu_load`)."""
-    from micropush.hardware.pi.emulator import GcsEmulator
+    from micropush.emulate.pi_gcs import GcsEmulator
     from micropush.loader import read_document
     from micropush.runtime.session import run_experiment
     from micropush.spec import ExperimentSpec

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from micropush.report.summary import read_events, read_summary, read_truth
+from micropush.record import read_events, read_summary, read_truth
 
 __all__ = ["SITES", "bench_stops", "format_stops", "one_run", "public"]
 

@@ -40,8 +40,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from micropush.errors import ConfigError, Issue
+from micropush.events import SAFETY_EVENTS, SIGNAL_EVENTS
 from micropush.signals.context import SensorFacts
-from micropush.signals.events import SAFETY_EVENTS, SIGNAL_EVENTS
 from micropush.signals.replay import Mark, marks_from_records
 from micropush.spec.machine import MAX_STATES
 
@@ -331,7 +331,7 @@ def _run(
     experiment: dict[str, Any], profile: Any, seed: int, cond: Condition, scene: str
 ) -> RunTrace:
     from micropush.loader import resolve_macro
-    from micropush.report.summary import (
+    from micropush.record import (
         read_events,
         read_signals,
         read_summary,

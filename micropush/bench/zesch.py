@@ -137,7 +137,7 @@ def _posed(data: dict[str, Any], theta_deg: float) -> dict[str, Any]:
 
 
 def _trace(out: Path, spec: Any) -> Trace:
-    from micropush.report.summary import read_signals, read_truth
+    from micropush.record import read_signals, read_truth
 
     signals, truth = read_signals(out), read_truth(out)
     step = max(1, round(1.0 / (float(signals["t"][1] - signals["t"][0]) * TRACE_RATE)))
@@ -157,7 +157,7 @@ def _trace(out: Path, spec: Any) -> Trace:
 def _run(job: Job) -> Run:
     """Run one experiment (as YAML data) and read back what the figures need."""
     from micropush.loader import resolve_macro, resolve_profile
-    from micropush.report.summary import read_summary, read_truth
+    from micropush.record import read_summary, read_truth
     from micropush.runtime import run_experiment
     from micropush.spec import ExperimentSpec
 

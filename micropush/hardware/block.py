@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from micropush.signals.events import Event
+from micropush.events import Event
 
 __all__ = ["Frame", "SampleBlock"]
 

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Literal
 
 from micropush.errors import HardwareError
-from micropush.signals.events import Event
+from micropush.events import Event
 
 __all__ = ["MoveOutcome", "MoveStatus"]
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import h5py
 from pydantic import ValidationError
 
-from micropush.report.summary import (
+from micropush.record import (
     EVENTS_FILE,
     EXPERIMENT_FILE,
     PROFILE_FILE,

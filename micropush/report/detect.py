@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 
 from micropush.errors import ConfigError, Issue
+from micropush.events import SAFETY_EVENTS, Event
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
-from micropush.signals.events import SAFETY_EVENTS, Event
 from micropush.signals.replay import Mark, marks_from_records, replay
 
 __all__ = ["RecordedTrace", "detect_trace", "read_csv_trace", "read_run_trace", "read_trace"]
@@ -82,7 +82,7 @@ def _bad(source: str, field_: str, message: str, line: int = 1, column: int = 1)
 
 def read_run_trace(path: Path) -> RecordedTrace:
     """A run's force trace and marks from its ``signals.h5`` (or run directory)."""
-    from micropush.report.summary import read_events, read_signals
+    from micropush.record import read_events, read_signals
 
     run_dir = path if path.is_dir() else path.parent
     try:

@@ -1,6 +1,6 @@
 """Plots of a run directory: the force trace, the path in the plane and the part's pose.
 
-:func:`plot_run` reads a run directory (see :mod:`micropush.report.summary`) and writes
+:func:`plot_run` reads a run directory (see :mod:`micropush.record.summary`) and writes
 
 ``force.png``
     measured force over time, minus the tare offset in effect (the force the runtime's
@@ -39,7 +39,7 @@ from matplotlib.transforms import blended_transform_factory
 from numpy.typing import NDArray
 
 from micropush.errors import ConfigError, Issue, RunError
-from micropush.report.summary import (
+from micropush.record import (
     SIGNALS_FILE,
     SUMMARY_FILE,
     Summary,

@@ -37,6 +37,7 @@ from micropush.errors import (
     RunError,
     SafetyViolation,
 )
+from micropush.events import SAFETY_EVENTS, Event
 from micropush.fsm import CompiledMachine
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.protocols import Rig
@@ -57,7 +58,6 @@ from micropush.runtime.safety import Limits, Supervisor
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
-from micropush.signals.events import SAFETY_EVENTS, Event
 from micropush.spec.expressions import (
     EdgeView,
     EventView,

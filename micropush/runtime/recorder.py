@@ -1,6 +1,6 @@
 """The run recorder: writes a run directory as a run goes, so a crash loses little.
 
-Layout of a run directory (file names in :mod:`micropush.report.summary`)::
+Layout of a run directory (file names in :mod:`micropush.record.summary`)::
 
     experiment.yaml     resolved experiment, SI values        write_resolved()
     profile.yaml        resolved hardware profile, SI values  write_resolved()
@@ -28,12 +28,12 @@ length after every flush.
 Crash safety: the HDF5 file is written in SWMR mode (``libver="latest"``), so it is
 consistent on disk after every flush; a reader can open it while it is written and a
 process killed between flushes leaves a file readable up to the last flush (open it
-with :func:`micropush.report.summary.open_signals`, or ``h5py.File(path, "r",
+with :func:`micropush.record.summary.open_signals`, or ``h5py.File(path, "r",
 swmr=True)``: a plain read-only open refuses a file whose writer is running or died).
 Datasets grow one after another, so at an instant between flushes one channel can be
 longer than another; ``/committed`` is written after the rows it counts have been
 flushed, so reading each group up to its committed count gives channels of one length
-at any instant (:func:`micropush.report.summary.read_signals` does). The file is
+at any instant (:func:`micropush.record.read_signals` does). The file is
 flushed whenever ``flush_interval_s`` of *run time* has passed since the last flush
 (virtual time in a simulation, so flushing does not depend on how fast the host is) and
 on close. Rows wait in memory between flushes and are written in one batch per dataset
@@ -67,9 +67,8 @@ import numpy.typing as npt
 import yaml
 from pydantic import ValidationError
 
-from micropush import __version__
 from micropush.errors import RecordError, RunError
-from micropush.report.summary import (
+from micropush.record import (
     EVENTS_FILE,
     EXPERIMENT_FILE,
     PROFILE_FILE,
@@ -78,6 +77,7 @@ from micropush.report.summary import (
     TRANSITIONS_FILE,
     Summary,
 )
+from micropush.version import __version__
 
 __all__ = [
     "DISK_RESERVE_BYTES",
@@ -475,7 +475,7 @@ class Recorder:
         recorder when the mapping leaves them out.
 
         Args:
-            summary: the summary (see :class:`micropush.report.summary.Summary`).
+            summary: the summary (see :class:`micropush.record.summary.Summary`).
 
         Returns:
             Path of ``summary.json``.

@@ -19,10 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from micropush import __version__
 from micropush.errors import ConfigError, Issue, MicropushError, RecordError
 from micropush.hardware.registry import make_rig
-from micropush.report.summary import Summary
+from micropush.record import Summary
 from micropush.runtime.clock import WallPacer
 from micropush.runtime.executor import Abort, Executor
 from micropush.runtime.interrupt import StopRequest
@@ -35,6 +34,7 @@ from micropush.spec.capabilities import (
     settings_problems,
 )
 from micropush.spec.messages import dotted
+from micropush.version import __version__
 
 __all__ = [
     "CHANNELS",

@@ -1,7 +1,7 @@
 """Signal processing on blocks of samples: filters, resampling and event detectors.
 
-Names are imported lazily from their modules, so that reading event names (as the
-YAML contract does) does not compile the detectors.
+Names are imported lazily from their modules, so that importing the package does not
+compile the detectors. The event vocabulary is :mod:`micropush.events`.
 """
 
 from __future__ import annotations
@@ -10,14 +10,6 @@ import importlib
 from typing import Any
 
 _LAZY = {
-    "ACTION_OUTCOMES": "events",
-    "EVENT_TYPES": "events",
-    "MACRO_OUTCOMES": "events",
-    "RECORD_EVENTS": "events",
-    "SAFETY_EVENTS": "events",
-    "SIGNAL_EVENTS": "events",
-    "MOVE_EVENTS": "events",
-    "Event": "events",
     "BaselineTracker": "baseline",
     "BreakAwayDetector": "detectors",
     "CusumDetector": "detectors",

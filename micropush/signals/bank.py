@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
+from micropush.events import SAFETY_EVENTS, Event
 from micropush.signals.baseline import BaselineTracker, baseline_step
 from micropush.signals.context import Context, SensorFacts
 from micropush.signals.detectors import (
@@ -45,7 +46,6 @@ from micropush.signals.detectors import (
     _ratio_run,
     _threshold_run,
 )
-from micropush.signals.events import SAFETY_EVENTS, Event
 
 __all__ = [
     "ENDS_MOVE",

@@ -47,8 +47,8 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from micropush.errors import ConfigError, Issue
+from micropush.events import Event
 from micropush.signals.context import Context, ema_alpha
-from micropush.signals.events import Event
 from micropush.spec.detectors import DETECTOR_SPECS
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).

@@ -16,8 +16,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from micropush.events import Event
 from micropush.signals.bank import DetectorBank
-from micropush.signals.events import Event
 
 __all__ = ["Mark", "marks_from_records", "replay"]
 

@@ -14,7 +14,7 @@ from typing import Annotated, Literal, Self
 from pydantic import Field, PlainValidator, WithJsonSchema, model_validator
 from pydantic_core import PydanticCustomError
 
-from micropush.signals.events import EVENT_TYPES
+from micropush.events import EVENT_TYPES
 from micropush.spec.base import SpecModel
 from micropush.spec.quantities import Scalar
 from micropush.units import Angle, Force, Length, Time, Velocity

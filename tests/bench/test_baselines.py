@@ -4,15 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from micropush.bench.baselines import (
-    ALPHAS,
-    DELTAS,
-    PAGE_HINKLEY,
-    THRESHOLDS,
-    PageHinkleyDetector,
-    page_hinkley_set,
-    tune_page_hinkley,
-)
+from micropush.bench.baselines import PAGE_HINKLEY, PageHinkleyDetector, page_hinkley_set
+from micropush.bench.detectors import ALPHAS, DELTAS, THRESHOLDS, tune_page_hinkley
 from micropush.bench.traces import DEFAULT, run_trace
 from micropush.loader import resolve_profile
 

@@ -19,7 +19,7 @@ FILES = shipped_files()
 
 @pytest.fixture(scope="module", autouse=True)
 def _kernels_loaded() -> None:
-    warm_up()  # a fresh install compiles the simulator here, not inside a timed input
+    warm_up(main)  # a fresh install compiles the simulator here, not inside a timed input
 
 
 def test_every_kind_of_shipped_file_is_fuzzed() -> None:
@@ -38,7 +38,7 @@ def test_a_mutated_file_is_decided_cleanly(
 ) -> None:
     path = tmp_path / source.name
     path.write_bytes(mutate(source, rng))
-    verdict = decide(path)
+    verdict = decide(path, main)
     assert verdict.status in (0, 2), verdict.output
     assert not verdict.traceback, verdict.output
     assert verdict.seconds <= TIME_LIMIT_S, verdict.output
@@ -46,16 +46,13 @@ def test_a_mutated_file_is_decided_cleanly(
 
 def test_an_unchanged_shipped_file_validates(tmp_path: Path) -> None:
     for source in FILES:
-        assert decide(source).status == 0, source
+        assert decide(source, main).status == 0, source
 
 
-def test_a_hang_is_a_verdict_not_a_hang(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_hang_is_a_verdict_not_a_hang() -> None:
     import time
 
-    import micropush.cli as cli
-
-    monkeypatch.setattr(cli, "main", lambda _argv: time.sleep(30) or 0)
-    verdict = decide(FILES[0], hang_after_s=0.2)
+    verdict = decide(FILES[0], lambda _argv: time.sleep(30) or 0, hang_after_s=0.2)
     assert verdict.status == -1 and not verdict.ok
     assert "undecided after 0.2 s" in verdict.output
 

@@ -36,7 +36,7 @@ def test_every_built_in_profile_is_exercised() -> None:
 def _served(profile: Any) -> Iterator[Any]:
     """``profile`` pointed at an emulator of its controller, for as long as it runs."""
     if profile.kind == "pi":
-        from micropush.hardware.pi.emulator import GcsEmulator
+        from micropush.emulate.pi_gcs import GcsEmulator
 
         with GcsEmulator(0) as emu:
             c = profile.controller.model_copy(update={"port": emu.port})
@@ -44,7 +44,7 @@ def _served(profile: Any) -> Iterator[Any]:
     elif profile.kind == "rt":
         import can
 
-        from micropush.hardware.rt.target import TargetEmulator
+        from micropush.emulate.rt_target import TargetEmulator
 
         channel = f"behaviour-{id(profile)}"
         link = profile.can.model_copy(
@@ -75,7 +75,7 @@ def rig(request: pytest.FixtureRequest) -> Any:
 def _stage_acceleration(profile: Any) -> float:
     """The y acceleration of the stage that plays the profile's rig (m/s²)."""
     if profile.kind == "rt":
-        from micropush.hardware.rt.target import target_physics
+        from micropush.emulate.rt_target import target_physics
 
         return float(target_physics(profile, resolve_profile("simulated")).stages.y.acceleration)
     return float(profile.stages.y.acceleration)

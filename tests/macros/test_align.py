@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from micropush.report import read_truth
+from micropush.record import read_truth
 
 APOTHEM = 530e-6 * math.sqrt(3) / 2
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from micropush.cli import main
-from micropush.report.summary import read_events
+from micropush.record import read_events
 
 ROOT = Path(__file__).resolve().parents[2]
 PUSH = ROOT / "experiments" / "push_until_obstacle.yaml"

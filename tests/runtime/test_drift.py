@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import read_events, read_signals, read_truth
+from micropush.record import read_events, read_signals, read_truth
 from micropush.runtime.session import run_experiment
 from micropush.signals.bank import UNTRACKED_ZERO_S
 

@@ -18,7 +18,7 @@ import pytest
 from micropush.errors import HardwareError
 from micropush.hardware.sim.rig import SimulatedRig
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import read_events, read_signals, read_summary, read_transitions
+from micropush.record import read_events, read_signals, read_summary, read_transitions
 from micropush.runtime.executor import Abort, Executor, Outcome
 from micropush.runtime.safety import Limits
 from micropush.runtime.session import _machine, run_experiment

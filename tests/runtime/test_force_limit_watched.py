@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import read_events, read_signals
+from micropush.record import read_events, read_signals
 from micropush.resources import builtin_names
 from micropush.runtime.session import run_experiment
 

@@ -14,13 +14,13 @@ import pytest
 
 from micropush.bench.faults import _wall_profile
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.check import record_problems
-from micropush.report.summary import (
+from micropush.record import (
     read_events,
     read_summary,
     read_transitions,
     read_truth,
 )
+from micropush.report.check import record_problems
 from micropush.resources import builtin_file
 from micropush.runtime.interrupt import StopRequest, catch_signals
 from micropush.runtime.session import run_experiment

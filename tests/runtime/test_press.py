@@ -11,7 +11,7 @@ import pytest
 
 from micropush import cli
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report import read_events, read_signals
+from micropush.record import read_events, read_signals
 from micropush.runtime import run_experiment
 from micropush.signals import DetectorBank, PressDetector
 

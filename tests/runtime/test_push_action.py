@@ -12,7 +12,7 @@ import pytest
 from micropush import cli
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.mechanics import inside_friction_cone, push_angle
-from micropush.report import read_events, read_signals
+from micropush.record import read_events, read_signals
 from micropush.runtime import run_experiment
 from micropush.spec import PushAction
 

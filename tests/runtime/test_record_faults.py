@@ -14,8 +14,8 @@ import pytest
 
 from micropush.errors import RecordError
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
+from micropush.record import read_signals, read_summary, read_truth
 from micropush.report.check import record_problems
-from micropush.report.summary import read_signals, read_summary, read_truth
 from micropush.resources import builtin_file
 from micropush.runtime import recorder as recorder_module
 from micropush.runtime.recorder import DISK_RESERVE_BYTES, Channel, Recorder

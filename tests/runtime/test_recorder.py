@@ -20,7 +20,7 @@ import yaml
 
 from micropush import __version__
 from micropush.errors import RunError
-from micropush.report.summary import (
+from micropush.record import (
     compare_runs,
     open_signals,
     read_events,
@@ -239,7 +239,7 @@ def test_zero_interval_flushes_every_append(tmp_path: Path) -> None:
 _READER = textwrap.dedent(
     """
     import sys
-    from micropush.report.summary import read_signals
+    from micropush.record import read_signals
     print(read_signals(sys.argv[1])["force"].shape[0])
     """
 )

@@ -10,7 +10,7 @@ import pytest
 
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import (
+from micropush.record import (
     read_events,
     read_resolved,
     read_signals,

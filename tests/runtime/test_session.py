@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import (
+from micropush.record import (
     read_events,
     read_resolved,
     read_signals,

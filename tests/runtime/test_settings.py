@@ -12,7 +12,7 @@ import yaml
 from micropush import cli
 from micropush.errors import ConfigError
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report import read_truth
+from micropush.record import read_truth
 from micropush.runtime import run_experiment
 from micropush.spec import PiProfileSpec, RtProfileSpec, SettingsSpec, settings_problems
 

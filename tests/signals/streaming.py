@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from micropush.signals.events import Event
+from micropush.events import Event
 
 
 def stream(detector: Any, t: np.ndarray, force: np.ndarray, sizes: Sequence[int]) -> list[Event]:

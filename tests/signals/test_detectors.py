@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from micropush.errors import ConfigError
+from micropush.events import Event
 from micropush.signals.context import Context, SensorFacts
 from micropush.signals.detectors import (
     BreakAwayDetector,
@@ -32,7 +33,6 @@ from micropush.signals.detectors import (
     LevelDetector,
     RatioDetector,
 )
-from micropush.signals.events import Event
 from micropush.spec.detectors import (
     BreakAwayDetectorSpec,
     EnvelopeDetectorSpec,

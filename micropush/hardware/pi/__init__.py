@@ -1,16 +1,13 @@
-"""PI piezo controllers over GCS 2.0: the protocol client and a controller emulator.
+"""PI piezo controllers over GCS 2.0: the protocol client and the rig.
 
 :mod:`~micropush.hardware.pi.gcs` is the client (TCP or RS-232, written from PI's protocol
-documentation; pipython is neither required nor used); :mod:`~micropush.hardware.pi.emulator`
-emulates an E-727 for tests (``python -m micropush.hardware.pi.emulator``). The emulator
-is imported only when asked for, so running it as a module does not import it twice.
+documentation; pipython is neither required nor used);
 :mod:`~micropush.hardware.pi.pipython_link` carries the client's lines through a lab's
-own pipython ``GCSDevice``, for labs that connect their controllers with it.
+own pipython ``GCSDevice``, for labs that connect their controllers with it. An emulated
+E-727 for tests is :mod:`micropush.emulate.pi_gcs`.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 from micropush.hardware.pi.gcs import (
     BYTE_COMMANDS,
@@ -43,7 +40,6 @@ __all__ = [
     "GcsArray",
     "GcsClient",
     "GcsDevice",
-    "GcsEmulator",
     "GcsError",
     "GcsLimitError",
     "GcsProtocolError",
@@ -56,11 +52,3 @@ __all__ = [
     "open_pipython_device",
     "parse_gcs_array",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    if name == "GcsEmulator":
-        from micropush.hardware.pi.emulator import GcsEmulator
-
-        return GcsEmulator
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,9 +1,9 @@
-"""The realtime target over CAN: its message set and the tools to test it on loopback.
+"""The realtime target over CAN, the host's side: its message set and its rig.
 
 :mod:`~micropush.hardware.rt.messages` is the codec of the message set defined in
 ``micropush_rt.dbc`` (typed messages in SI units, two-frame pairing, counter unwrapping);
-:mod:`~micropush.hardware.rt.socketcand` serves a python-can bus over TCP to python-can's
-``socketcand`` client, for tests and for the target emulator's TCP mode.
+:mod:`~micropush.hardware.rt.rig` drives a target through it. The emulated target and
+the socketcand server it is reached through are in :mod:`micropush.emulate`.
 """
 
 from __future__ import annotations
@@ -43,14 +43,6 @@ from micropush.hardware.rt.messages import (
     unwrap_counters,
     value_table,
 )
-from micropush.hardware.rt.socketcand import (
-    RoundTrip,
-    ServerStats,
-    SocketcandServer,
-    format_frame,
-    measure_round_trip,
-    parse_send,
-)
 
 __all__ = [
     "COUNTER_BITS",
@@ -70,11 +62,8 @@ __all__ = [
     "HostHeartbeat",
     "ParamAck",
     "ParamSet",
-    "RoundTrip",
     "RtMessage",
-    "ServerStats",
     "Setpoint",
-    "SocketcandServer",
     "Status",
     "Stop",
     "Tare",
@@ -86,9 +75,6 @@ __all__ = [
     "encode",
     "encode_all",
     "enum_names",
-    "format_frame",
-    "measure_round_trip",
-    "parse_send",
     "until_events",
     "unwrap_counters",
     "value_table",

@@ -37,6 +37,7 @@ import can
 import numpy as np
 
 from micropush.errors import HardwareError, SafetyViolation
+from micropush.events import Event
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.device import ForceFacts, RigDevice, StatedForceSensor
 from micropush.hardware.rig import RigBase
@@ -66,7 +67,6 @@ from micropush.hardware.rt.messages import (
 from micropush.hardware.rt.params import guard_params
 from micropush.hardware.status import MoveStatus
 from micropush.mechanics.geometry import to_world
-from micropush.signals.events import Event
 
 __all__ = ["SAFETY_FAULTS", "RtTargetRig", "bus_kwargs", "open_bus"]
 

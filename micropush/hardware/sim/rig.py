@@ -26,6 +26,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from micropush.errors import HardwareError, MechanicsError
+from micropush.events import Event
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.rig import RigBase
 from micropush.hardware.sim.camera import Camera, CameraParams
@@ -49,7 +50,6 @@ from micropush.mechanics.pushing import PushingWorld
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 from micropush.signals.context import SensorFacts
-from micropush.signals.events import Event
 
 __all__ = [
     "SimulatedRig",

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from micropush.emulate.pi_gcs import IDN, GcsEmulator
 from micropush.errors import HardwareError
 from micropush.hardware.pi import GcsClient, GcsError, GcsLimitError, PipythonTransport
-from micropush.hardware.pi.emulator import IDN, GcsEmulator
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.runtime.session import run_experiment
 

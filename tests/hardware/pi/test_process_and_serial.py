@@ -12,8 +12,8 @@ from collections.abc import Callable
 
 import pytest
 
+from micropush.emulate.pi_gcs import GcsEmulator, main
 from micropush.hardware.pi import GcsClient, GcsTimeout, SerialTransport
-from micropush.hardware.pi.emulator import GcsEmulator, main
 
 pytestmark = [
     pytest.mark.filterwarnings("error::ResourceWarning"),
@@ -35,7 +35,7 @@ def first_line(proc: subprocess.Popen[str], timeout_s: float) -> str:
 
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
 def test_the_emulator_runs_as_a_process(how: signal.Signals) -> None:
-    args = ["-m", "micropush.hardware.pi.emulator", "--port", "0", "--travel-um", "-10", "10"]
+    args = ["-m", "micropush.emulate.pi_gcs", "--port", "0", "--travel-um", "-10", "10"]
     proc = subprocess.Popen(
         [sys.executable, *args],
         stdout=subprocess.PIPE,

@@ -21,15 +21,15 @@ import numpy as np
 import pytest
 
 from micropush.cli import main
+from micropush.emulate.pi_gcs import IDN, GcsEmulator
 from micropush.errors import ConnectionFailed, HardwareError, SafetyViolation
 from micropush.hardware.block import SampleBlock
 from micropush.hardware.pi import GcsClient, GcsError, GcsLimitError, TcpTransport
-from micropush.hardware.pi.emulator import IDN, GcsEmulator
 from micropush.hardware.pi.rig import PiRig
 from micropush.hardware.registry import make_rig
 from micropush.hardware.status import MoveStatus
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
-from micropush.report.summary import (
+from micropush.record import (
     SIGNALS_FILE,
     read_events,
     read_signals,

@@ -12,10 +12,10 @@ from typing import Any
 
 import can
 
+from micropush.emulate.rt_target import TargetEmulator
 from micropush.hardware.rt import rig as rt_rig
-from micropush.hardware.rt.target import TargetEmulator
 from micropush.loader import resolve_macro
-from micropush.report.summary import read_summary
+from micropush.record import read_summary
 from micropush.runtime.session import run_experiment
 from micropush.spec.profile import RtProfileSpec
 

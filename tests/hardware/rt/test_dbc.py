@@ -7,8 +7,8 @@ from importlib import resources
 import cantools
 import pytest
 
+from micropush.events import MOVE_EVENTS, SIGNAL_EVENTS
 from micropush.hardware.rt import COUNTER_BITS, DBC_FILE, database, enum_names, until_events
-from micropush.signals.events import MOVE_EVENTS, SIGNAL_EVENTS
 from micropush.spec.detectors import DETECTOR_SPECS
 from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.profile import BaselineSpec

@@ -24,6 +24,8 @@ import can
 import numpy as np
 import pytest
 
+from micropush.emulate.rt_target import RECEIVER_BEHIND_TIMEOUTS, TargetEmulator, target_physics
+from micropush.emulate.socketcand import SocketcandServer
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.block import SampleBlock
 from micropush.hardware.rt.messages import (
@@ -40,11 +42,9 @@ from micropush.hardware.rt.messages import (
 )
 from micropush.hardware.rt.params import MAX_DETECTORS
 from micropush.hardware.rt.rig import RtTargetRig
-from micropush.hardware.rt.socketcand import SocketcandServer
-from micropush.hardware.rt.target import RECEIVER_BEHIND_TIMEOUTS, TargetEmulator, target_physics
 from micropush.hardware.status import MoveStatus
 from micropush.loader import resolve_macro, resolve_profile
-from micropush.report.summary import read_signals, read_summary
+from micropush.record import read_signals, read_summary
 from micropush.runtime.session import run_experiment
 from micropush.spec.detectors import DETECTOR_SPECS
 from micropush.spec.profile import HeartbeatSpec, RtProfileSpec, SimulatedProfileSpec

@@ -21,7 +21,7 @@ import pytest
 
 from micropush.cli import main
 from micropush.hardware.rt.heartbeat import KICK_TIMEOUT_S
-from micropush.report.summary import read_signals, read_summary
+from micropush.record import read_signals, read_summary
 
 from .conftest import ROOT
 

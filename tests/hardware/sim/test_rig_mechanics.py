@@ -15,7 +15,7 @@ from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.mechanics.geometry import edge_facing, to_body
 from micropush.mechanics.quasistatic import push_path
 from micropush.mechanics.supports import make_supports
-from micropush.report import read_truth
+from micropush.record import read_truth
 from micropush.runtime import run_experiment
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from micropush.emulate.pi_gcs import GcsEmulator
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.pi import (
     GcsClient,
@@ -25,7 +26,6 @@ from micropush.hardware.pi import (
     GcsTimeout,
     TcpTransport,
 )
-from micropush.hardware.pi.emulator import GcsEmulator
 
 pytestmark = [
     pytest.mark.filterwarnings("error::ResourceWarning"),
@@ -36,7 +36,7 @@ UM = 1e-6
 WINDOW_M = 0.01 * UM  # the settle window
 TAU_S = 1e-3
 CYCLE_S = 1e-4
-TIMEOUT_S = 0.3  # the conftest client's answer timeout, s
+TIMEOUT_S = 0.3  # the suite conftest client's answer timeout (GCS_TIMEOUT_S), s
 Wait = Callable[..., float]
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from micropush.report.compile_notice import COMPILE_NOTICE, compile_notice
+from micropush.hardware.sim.compile_notice import COMPILE_NOTICE, compile_notice
 
 
 def test_a_compilation_is_announced_once_and_a_compiled_kernel_is_silent() -> None:

@@ -6,7 +6,7 @@ the framing); it shares no code with the client, so each checks the other. It se
 is served too, sharing the one controller). Run it in-process (:class:`GcsEmulator`, a
 context manager) or as a process::
 
-    python -m micropush.hardware.pi.emulator --port 50000 [--travel-um LO HI] [--tau-ms T]
+    python -m micropush.emulate.pi_gcs --port 50000 [--travel-um LO HI] [--tau-ms T]
 
 which prints ``pi-gcs emulator listening on 127.0.0.1:PORT`` (port 0 picks a free one)
 and serves until SIGTERM or SIGINT.
@@ -755,7 +755,7 @@ class GcsEmulator:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the emulator as a process until SIGTERM or SIGINT; returns the exit status."""
     parser = argparse.ArgumentParser(
-        prog="python -m micropush.hardware.pi.emulator",
+        prog="python -m micropush.emulate.pi_gcs",
         description="A PI E-727 GCS 2.0 controller emulator on 127.0.0.1.",
     )
     parser.add_argument("--port", type=int, default=50000, help="TCP port (0: a free one)")

@@ -22,24 +22,31 @@ from can.interfaces.socketcand.socketcand import (
     convert_can_message_to_ascii_message,
 )
 
+from micropush.emulate.socketcand import (
+    HOST,
+    SocketcandServer,
+    format_frame,
+    measure_round_trip,
+    parse_send,
+)
 from micropush.errors import HardwareError
 from micropush.hardware.rt import (
     Decoder,
     GuardedMove,
     GuardedMoveAck,
     HostHeartbeat,
-    SocketcandServer,
     TelemetrySample,
     encode_all,
-    format_frame,
-    measure_round_trip,
-    parse_send,
 )
-from micropush.hardware.rt.socketcand import HOST
-
-from .helpers import virtual_bus
 
 PEER = Path(__file__).with_name("socketcand_peer.py")
+
+
+def virtual_bus(channel: str) -> can.BusABC:
+    """A python-can virtual bus on ``channel`` that reads no config file or environment."""
+    return can.Bus(interface="virtual", channel=channel, ignore_config=True)
+
+
 TIMEOUT_S = 2.0
 
 

@@ -13,7 +13,7 @@ import pytest
 from pydantic import ValidationError
 
 from micropush.errors import RunError
-from micropush.report.summary import (
+from micropush.record import (
     Summary,
     compare_runs,
     read_events,

@@ -1,21 +1,8 @@
-"""Reading run records: the ``summary.json`` contract and readers for the other files.
+"""Reading run directories: the summary, the signals (also while they are written or
+after a crash), events and transitions, the resolved specs, and comparing two runs.
 
-A run directory (written by :class:`micropush.runtime.recorder.Recorder`) holds::
-
-    experiment.yaml      the resolved experiment, SI values
-    profile.yaml         the resolved hardware profile, SI values
-    signals.h5           /samples/<channel> (rows), /truth/<channel> (simulation truth),
-                         /frames/{t,vertices,pose}
-    events.jsonl         one JSON object per line, append-only
-    transitions.jsonl    one JSON object per line, append-only
-    summary.json         written last, atomically; absent if the run never finished
-
-:class:`Summary` is the contract later tools read; :func:`compare_runs` checks that two
-runs made with the same seed produced the same record.
-
-Units: the summary is for people and reports, so positions are in µm, angles in degrees
-and forces in µN, as the field names say. The signal arrays are SI (see each dataset's
-``unit`` attribute).
+:func:`compare_runs` checks that two runs made with the same seed produced the same
+record, whatever the wall clock did.
 """
 
 from __future__ import annotations
@@ -23,27 +10,28 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import h5py
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import ValidationError
 
 from micropush.errors import RunError
+from micropush.record.layout import (
+    COMMITTED_GROUPS,
+    EVENTS_FILE,
+    EXPERIMENT_FILE,
+    NONDETERMINISTIC_ATTRS,
+    NONDETERMINISTIC_KEYS,
+    PROFILE_FILE,
+    SIGNALS_FILE,
+    SUMMARY_FILE,
+    TRANSITIONS_FILE,
+)
+from micropush.record.summary import Summary
 
 __all__ = [
-    "EVENTS_FILE",
-    "EXPERIMENT_FILE",
-    "NONDETERMINISTIC_KEYS",
-    "PROFILE_FILE",
-    "SIGNALS_FILE",
-    "SUMMARY_FILE",
-    "TRANSITIONS_FILE",
-    "Pose",
-    "PoseError",
-    "StopStats",
-    "Summary",
     "committed_rows",
     "compare_runs",
     "open_signals",
@@ -55,106 +43,6 @@ __all__ = [
     "read_transitions",
     "read_truth",
 ]
-
-EXPERIMENT_FILE = "experiment.yaml"
-PROFILE_FILE = "profile.yaml"
-SIGNALS_FILE = "signals.h5"
-EVENTS_FILE = "events.jsonl"
-TRANSITIONS_FILE = "transitions.jsonl"
-SUMMARY_FILE = "summary.json"
-
-#: Keys whose values depend on the wall clock; :func:`compare_runs` ignores them in the
-#: summary and in every event and transition record.
-NONDETERMINISTIC_KEYS: frozenset[str] = frozenset({"wall_time_s"})
-
-#: HDF5 root attributes that depend on the wall clock; ignored by :func:`compare_runs`.
-_NONDETERMINISTIC_ATTRS: frozenset[str] = frozenset({"created"})
-
-
-class _Strict(BaseModel):
-    """Base of the summary models: unknown fields are errors, numbers must be finite."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class Pose(_Strict):
-    """A planar pose of the workpiece: position in µm, orientation in degrees."""
-
-    x_um: float
-    y_um: float
-    theta_deg: float
-
-
-class PoseError(_Strict):
-    """Distance between final pose and goal: position in µm, angle in degrees."""
-
-    position_um: float
-    angle_deg: float
-
-
-class StopStats(_Strict):
-    """The guarded moves that ended on an event: how soon motion stopped after it.
-
-    ``latency_ms_*`` run from the event's sample to the sample on which the stage's
-    motion ended; ``travel_um_max`` is the largest distance the stage, as it reports its
-    position, moved after an event.
-    """
-
-    guard_site: Literal["device", "host"]
-    count: int
-    latency_ms_median: float | None
-    latency_ms_max: float | None
-    travel_um_max: float | None
-
-
-class Summary(_Strict):
-    """The content of ``summary.json``, written once when a run ends.
-
-    Attributes:
-        status: how the run ended; ``succeeded`` needs the machine to end there and, with
-            a goal, the rig's pose estimate within the goal's tolerances.
-        reason: a short human-readable explanation of the status.
-        seed: the random seed the run was made with.
-        virtual_time_s: run time at the end, in s (simulated time in a simulation).
-        wall_time_s: wall-clock duration of the run, in s (not reproducible).
-        final_pose: the rig's estimate of the part's final pose (camera frames), if any.
-        final_pose_true: the simulator's true final pose (simulated rigs only).
-        goal: the target pose, if the experiment had one.
-        error: the estimate's distance from the goal, if there was both.
-        error_true: the true pose's distance from the goal (simulated rigs only).
-        stops: the guarded moves that ended on an event.
-        max_force_uN: largest measured contact force, in µN.
-        force_limit_uN: the force limit in effect, in µN.
-        events: number of events recorded, by event kind.
-        experiment: name of the experiment.
-        profile: name of the hardware profile.
-        samples: number of sample rows in ``signals.h5``.
-        frames: number of camera frames in ``signals.h5``.
-        micropush_version: version of micropush that wrote the run.
-    """
-
-    status: Literal["succeeded", "failed", "aborted"]
-    reason: str
-    seed: int
-    virtual_time_s: float
-    wall_time_s: float
-    final_pose: Pose | None
-    final_pose_true: Pose | None = None
-    goal: Pose | None
-    error: PoseError | None
-    error_true: PoseError | None = None
-    stops: StopStats | None = None
-    max_force_uN: float
-    force_limit_uN: float
-    events: dict[str, int]
-    experiment: str
-    profile: str
-    samples: int
-    frames: int
-    micropush_version: str
-
-
-# --------------------------------------------------------------------------- readers
 
 
 def read_summary(run_dir: Path | str) -> Summary:
@@ -242,17 +130,14 @@ def read_frames(run_dir: Path | str) -> dict[str, np.ndarray]:
 
 
 #: The order of the counts in ``/committed``.
-_COMMITTED = ("samples", "truth", "frames")
-
-
 def committed_rows(f: h5py.File, group: str) -> int | None:
     """The rows of ``/<group>`` every dataset holds in full (``/committed``), or None
     for a file written before that count existed."""
     ds = f.get("committed")
-    if not isinstance(ds, h5py.Dataset) or group not in _COMMITTED:
+    if not isinstance(ds, h5py.Dataset) or group not in COMMITTED_GROUPS:
         return None
     ds.refresh()
-    return int(ds[_COMMITTED.index(group)])
+    return int(ds[COMMITTED_GROUPS.index(group)])
 
 
 def _read_dataset(group: h5py.Group, name: str) -> np.ndarray:
@@ -437,7 +322,7 @@ def _compare_signal_files(a: Path, b: Path) -> list[str]:
     if have_a != have_b:
         return [f"{SIGNALS_FILE}: only one run has one"]
     with open_signals(a) as fa, open_signals(b) as fb:
-        diffs = _compare_attrs("/", fa.attrs, fb.attrs, ignore=_NONDETERMINISTIC_ATTRS)
+        diffs = _compare_attrs("/", fa.attrs, fb.attrs, ignore=NONDETERMINISTIC_ATTRS)
         for group_name in ("samples", "truth", "frames"):
             diffs += _compare_group(fa, fb, group_name)
     return diffs

@@ -52,7 +52,9 @@ from typing import Any, Self
 
 import can
 
+from micropush.emulate.socketcand import ServerEndpoint
 from micropush.errors import HardwareError, MicropushError, SafetyViolation
+from micropush.events import MOVE_EVENTS, SIGNAL_EVENTS
 from micropush.hardware.rt.messages import (
     CanMessageError,
     Control,
@@ -76,10 +78,8 @@ from micropush.hardware.rt.messages import (
 )
 from micropush.hardware.rt.params import GuardParams
 from micropush.hardware.rt.priority import raise_priority
-from micropush.hardware.rt.socketcand import ServerEndpoint
 from micropush.hardware.sim.rig import SimulatedRig
 from micropush.hardware.status import MoveStatus
-from micropush.signals.events import MOVE_EVENTS, SIGNAL_EVENTS
 from micropush.spec.profile import RtProfileSpec, SimulatedProfileSpec
 
 log = logging.getLogger(__name__)
@@ -567,9 +567,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve the target over a socketcand server on 127.0.0.1 until a signal."""
-    from micropush.hardware.rt.socketcand import SocketcandServer
+    from micropush.emulate.socketcand import SocketcandServer
+    from micropush.hardware.sim.compile_notice import compile_notice
     from micropush.loader import load_experiment, resolve_profile
-    from micropush.report.compile_notice import compile_notice
     from micropush.resources import builtin_file
 
     profile = resolve_profile(args.profile)

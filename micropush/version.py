@@ -1,0 +1,5 @@
+"""The version of micropush, for the run record and ``--version``."""
+
+__all__ = ["__version__"]
+
+__version__ = "0.1.0"
