@@ -19,7 +19,8 @@ from collections.abc import Callable, Sequence
 
 from micropush.errors import ConfigError, Issue, MicropushError
 from micropush.loader import load_any
-from micropush.spec import ExperimentSpec, MachineSpec, MacroSpec, ProfileSpec, RunUseSpec
+from micropush.resources import DEFAULT_EXPERIMENT, DEFAULT_PROFILE
+from micropush.spec import ExperimentSpec, MachineSpec, MacroSpec, ProfileSpec
 from micropush.version import __version__
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -28,9 +29,6 @@ AddArguments = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_INTERNAL = 0, 1, 2, 3
-
-#: The experiment ``micropush run`` is shown with, whose scene checks play.
-DEFAULT_EXPERIMENT = "push_once"
 
 
 # ---------------------------------------------------------------- validate
@@ -430,7 +428,7 @@ def _bench_detectors(args: argparse.Namespace) -> int:
 
         first, last = TUNING_SEEDS[0]
         traces = traces_for(
-            resolve_profile("simulated"),
+            resolve_profile(DEFAULT_PROFILE),
             CONDITIONS["default"],
             range(first, last + 1),
             free_air_s=60.0,
@@ -520,13 +518,9 @@ def _graph(args: argparse.Namespace) -> int:
         machine, title = spec.machine(), f"macro {spec.name}"
     else:
         assert isinstance(spec, ExperimentSpec)
-        top = spec.machine()
-        if top is None:
-            use = spec.run
-            assert isinstance(use, RunUseSpec)
-            machine, title = bind(use.use, dict(use.with_)), f"{spec.name} (macro {use.use})"
-        else:
-            machine, title = top, spec.name
+        machine = spec.top_machine(find)
+        use = spec.run
+        title = spec.name if isinstance(use, MachineSpec) else f"{spec.name} (macro {use.use})"
     print(mermaid(machine, bind, title), end="")
     return EXIT_OK
 
@@ -598,7 +592,7 @@ def _detect(args: argparse.Namespace) -> int:
     elif trace.profile_file is not None:
         profile = load_profile(trace.profile_file)
     else:
-        profile = resolve_profile("simulated")
+        profile = resolve_profile(DEFAULT_PROFILE)
     events, rate = detect_trace(trace, profile)
     stated = float(profile.sample_rate)
     if abs(rate - stated) > 1e-3 * stated:

@@ -7,7 +7,7 @@ Every event name micropush knows is defined here, once; the YAML contract
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 __all__ = [
     "ACTION_OUTCOMES",
@@ -17,7 +17,9 @@ __all__ = [
     "RECORD_EVENTS",
     "SAFETY_EVENTS",
     "SIGNAL_EVENTS",
+    "TERMINAL_STATES",
     "Event",
+    "RunStatus",
 ]
 
 #: Events detectors find in the force signal.
@@ -29,7 +31,10 @@ SAFETY_EVENTS: tuple[str, ...] = ("force_limit", "fault")
 #: How an action ends without an event in the signal: it arrived (``done``), an approach
 #: met nothing within its distance (``distance``), or it ran out of time (``timeout``).
 ACTION_OUTCOMES: tuple[str, ...] = ("done", "distance", "timeout")
-#: How a nested macro ends, as an event of the state that ran it.
+#: How a state machine ends, and so how a run ends: its terminal states.
+RunStatus = Literal["succeeded", "failed", "aborted"]
+TERMINAL_STATES: tuple[RunStatus, ...] = get_args(RunStatus)
+#: How a nested macro ends, as an event of the state that ran it (an abort ends the run).
 MACRO_OUTCOMES: tuple[str, ...] = ("succeeded", "failed")
 #: Every event a state machine can react to.
 EVENT_TYPES: tuple[str, ...] = (

@@ -29,13 +29,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from micropush.errors import ConfigError, Issue, ResolutionError
 from micropush.hardware.registry import backend, backends, kinds
 from micropush.resources import BuiltinKind, builtin_file, builtin_names
-from micropush.spec.capabilities import (
-    cone_problems,
-    press_problems,
-    required_capabilities,
-    settings_problems,
-    start_problems,
-)
+from micropush.spec.capabilities import run_problems
 from micropush.spec.experiment import ExperimentSpec, RunUseSpec
 from micropush.spec.machine import MachineSpec
 from micropush.spec.macro import MacroSpec, parameter_refs
@@ -458,6 +452,13 @@ class _Resolver:
         self.found.setdefault(name, spec)
         return spec, doc
 
+    def run(self, doc: Document, spec: ExperimentSpec) -> None:
+        """Resolve and check every macro an experiment's ``run`` uses."""
+        if isinstance(spec.run, RunUseSpec):
+            self.use(doc, ("run",), spec.run.use, spec.run.with_, ())
+        else:
+            self.machine(doc, ("run",), spec.run, ())
+
     def machine(
         self, doc: Document, at: Path, machine: MachineSpec, stack: tuple[FsPath, ...]
     ) -> None:
@@ -570,10 +571,7 @@ def _experiment(doc: Document, profile: ProfileSpec | None = None) -> Experiment
     spec = _validate(doc, ExperimentSpec)
     own = _profile_at(spec.profile, _Origin(doc, ("profile",)))
     resolver = _Resolver()
-    if isinstance(spec.run, RunUseSpec):
-        resolver.use(doc, ("run",), spec.run.use, spec.run.with_, ())
-    else:
-        resolver.machine(doc, ("run",), spec.run, ())
+    resolver.run(doc, spec)
     _check_capabilities(doc, spec, profile or own, resolver.found)
     return spec
 
@@ -581,26 +579,11 @@ def _experiment(doc: Document, profile: ProfileSpec | None = None) -> Experiment
 def _check_capabilities(
     doc: Document, spec: ExperimentSpec, profile: ProfileSpec, macros: dict[str, MacroSpec]
 ) -> None:
-    """Every capability the experiment needs that the profile lacks, located where the
-    experiment first needs it."""
-    has = profile.capabilities()
-    needs = required_capabilities(spec, lambda name: macros[name])
-    issues = [
-        doc.issue(
-            path,
-            f"{what} needs the {cap!r} capability; profile {profile.name!r} ({profile.kind}) "
-            f"has only: {', '.join(sorted(has))}",
-        )
-        for cap, (path, what) in needs.items()
-        if cap not in has
-    ]
-    issues += [doc.issue(path, text) for path, text in settings_problems(spec, profile)]
-    issues += [doc.issue(path, text) for path, text in start_problems(spec, profile)]
-    cone = cone_problems(spec, profile, lambda name: macros[name])
-    cone += press_problems(spec, profile, lambda name: macros[name])
-    issues += [doc.issue(path, text) for path, text in cone]
-    if issues:
-        raise ConfigError(_sorted(issues))
+    """Everything that keeps the experiment from running on the profile
+    (:func:`~micropush.spec.capabilities.run_problems`), located in the experiment."""
+    problems = run_problems(spec, profile, lambda name: macros[name])
+    if problems:
+        raise ConfigError(_sorted([doc.issue(path, text) for path, text in problems]))
 
 
 def _macro(doc: Document) -> MacroSpec:
@@ -765,10 +748,7 @@ def resolve_macros(
     resolver = _Resolver()
     doc = Document(file="<spec>", path=FsPath(base_dir or FsPath.cwd()) / "<spec>", data={})
     if isinstance(spec, ExperimentSpec):
-        if isinstance(spec.run, RunUseSpec):
-            resolver.use(doc, ("run",), spec.run.use, spec.run.with_, ())
-        else:
-            resolver.machine(doc, ("run",), spec.run, ())
+        resolver.run(doc, spec)
     else:
         resolver.machine(doc, (), spec.machine(), ())
     return resolver.found

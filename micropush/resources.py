@@ -11,10 +11,23 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-__all__ = ["KINDS", "BuiltinKind", "builtin_dir", "builtin_file", "builtin_names"]
+__all__ = [
+    "DEFAULT_EXPERIMENT",
+    "DEFAULT_PROFILE",
+    "KINDS",
+    "BuiltinKind",
+    "builtin_dir",
+    "builtin_file",
+    "builtin_names",
+]
 
 BuiltinKind = Literal["macros", "experiments", "hardware_profiles"]
 KINDS: tuple[BuiltinKind, ...] = ("macros", "experiments", "hardware_profiles")
+
+#: The built-in profile an experiment runs on unless it names another: the simulator.
+DEFAULT_PROFILE = "simulated"
+#: The built-in experiment the README's first command runs, and whose scene checks play.
+DEFAULT_EXPERIMENT = "push_once"
 
 _PACKAGE = Path(__file__).resolve().parent
 

@@ -29,6 +29,7 @@ import pytest
 import yaml
 
 from micropush.record import Summary, read_events, read_summary, read_truth
+from micropush.resources import DEFAULT_PROFILE
 
 __all__ = ["DEFAULT_SCENE", "DEFAULT_WORKPIECE", "Lab", "LabRun", "micropush_lab"]
 
@@ -124,7 +125,7 @@ class Lab:
         workpiece: Mapping[str, Any] | None = None,
         settings: Mapping[str, Any] | None = None,
         seed: int = 0,
-        profile: str = "simulated",
+        profile: str = DEFAULT_PROFILE,
     ) -> LabRun:
         """Run ``macro`` (a built-in name or a path) with parameter values ``with_`` in a
         scene of its own, and read the run back."""

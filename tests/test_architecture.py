@@ -183,3 +183,16 @@ def test_decisions_never_see_the_truth(module: str) -> None:
     # what ends a move or a machine sees only what a rig measures
     used = _names_used(PACKAGE / module) & TRUTH
     assert not used, f"{module} uses {sorted(used)}"
+
+
+@pytest.mark.parametrize("driver", ["micropush.hardware.pi", "micropush.hardware.rt"])
+def test_drivers_of_real_rigs_do_not_import_the_simulator(driver: str) -> None:
+    # a PI stage's force comes from the source its profile names (the registry builds it)
+    bad = [
+        f"{module} imports {target}"
+        for module, targets in sorted(GRAPH.items())
+        if module == driver or module.startswith(driver + ".")
+        for target in sorted(targets)
+        if target.startswith("micropush.hardware.sim")
+    ]
+    assert not bad, "\n".join(bad)

@@ -60,8 +60,8 @@ from micropush.bench.traces import (
 )
 from micropush.errors import ConfigError, Issue
 from micropush.events import SIGNAL_EVENTS
+from micropush.resources import DEFAULT_PROFILE
 from micropush.signals.build import guard_bank
-from micropush.signals.context import SensorFacts
 from micropush.signals.detectors import CusumDetector, LevelDetector, RatioDetector
 from micropush.signals.replay import replay
 
@@ -496,7 +496,7 @@ def _throughput(profile: Any, n: int = 1_000_000, block: int = 500) -> dict[str,
             force_limit=20e-6,
             fault_stall=profile.runtime.fault_stall,
             baseline=profile.baseline,
-            sensor=SensorFacts.of_profile(profile),
+            sensor=profile.sensor_facts(),
         )
         b.tare(0.0, 0.05e-6)
         b.new_move(1.6e-3, 0.2e-3)
@@ -748,7 +748,7 @@ def _loss_k_zero(profile: Any) -> float:
 def _default_profile() -> Any:
     from micropush.loader import resolve_profile
 
-    return resolve_profile("simulated")
+    return resolve_profile(DEFAULT_PROFILE)
 
 
 def false_alarm_upper95(count: int, minutes: float) -> float:

@@ -38,7 +38,7 @@ from typing import Any
 
 from micropush.record import SIGNALS_FILE, SUMMARY_FILE, read_summary
 from micropush.report.check import record_problems
-from micropush.resources import builtin_file
+from micropush.resources import DEFAULT_PROFILE, builtin_file
 
 __all__ = ["bench_disk_full", "bench_interrupt"]
 
@@ -57,7 +57,7 @@ def _command(out: Path) -> list[str]:
 
 def _wall_profile(where: Path) -> Path:
     """The simulated profile, paced to the wall clock."""
-    source = builtin_file("hardware_profiles", "simulated")
+    source = builtin_file("hardware_profiles", DEFAULT_PROFILE)
     assert source is not None
     text = source.read_text(encoding="utf-8")
     lines = [

@@ -41,8 +41,8 @@ from scipy.signal import lfilter
 
 from micropush.errors import ConfigError, Issue
 from micropush.events import SAFETY_EVENTS, SIGNAL_EVENTS
-from micropush.signals.context import SensorFacts
 from micropush.signals.replay import Mark, marks_from_records
+from micropush.spec.facts import SensorFacts
 from micropush.spec.machine import MAX_STATES
 
 __all__ = [
@@ -364,7 +364,7 @@ def _run(
         marks=marks_from_records(records),
         windows=windows,
         truth={e: [] for e in SIGNAL_EVENTS},
-        facts=SensorFacts.of_profile(profile),
+        facts=profile.sensor_facts(),
         status=summary.status,
         reason=summary.reason,
         ended=next((float(r["t"]) for r in records if r["type"] in SAFETY_EVENTS), None),

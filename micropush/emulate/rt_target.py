@@ -80,6 +80,7 @@ from micropush.hardware.rt.params import GuardParams
 from micropush.hardware.rt.priority import raise_priority
 from micropush.hardware.sim.rig import SimulatedRig
 from micropush.hardware.status import MoveStatus
+from micropush.resources import DEFAULT_EXPERIMENT, DEFAULT_PROFILE
 from micropush.spec.profile import RtProfileSpec, SimulatedProfileSpec
 
 log = logging.getLogger(__name__)
@@ -151,7 +152,7 @@ class TargetEmulator:
         if physics is None:
             from micropush.loader import resolve_profile
 
-            base = resolve_profile("simulated")
+            base = resolve_profile(DEFAULT_PROFILE)
             assert isinstance(base, SimulatedProfileSpec)
             physics = base
         self.bus = bus
@@ -559,7 +560,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scene",
         metavar="EXPERIMENT",
-        default="push_once",
+        default=DEFAULT_EXPERIMENT,
         help="experiment (built-in name or file) whose scene the world is built from",
     )
     parser.add_argument("--seed", type=int, default=0, help="the first run's seed")

@@ -1,5 +1,5 @@
 """State machines: macro and experiment specs compiled to ``transitions`` machines."""
 
-from micropush.fsm.machine import TERMINAL_STATES, CompiledMachine
+from micropush.fsm.machine import CompiledMachine
 
-__all__ = ["TERMINAL_STATES", "CompiledMachine"]
+__all__ = ["CompiledMachine"]

@@ -23,7 +23,7 @@ from typing import Any
 
 from transitions import Machine
 
-TERMINAL_STATES = ("succeeded", "failed", "aborted")
+from micropush.events import TERMINAL_STATES
 
 
 class CompiledMachine:

@@ -14,8 +14,8 @@ Capabilities (:data:`CAPABILITIES`, the names a profile and an experiment use):
     :class:`Stage`: straight moves that return a :class:`~micropush.hardware.status.MoveStatus`,
     a stop, the position as the stage reports it.
 ``force``
-    :class:`ForceSensor`: the sampled force, with its stated noise, bandwidth and the
-    cantilever's stiffness.
+    :class:`ForceSensor`: the sampled force, with its stated facts (noise, bandwidth, the
+    cantilever's stiffness).
 ``camera``
     :class:`Camera`: frames with a pose estimate of the part.
 ``rotation``
@@ -36,9 +36,13 @@ from collections.abc import Collection, Mapping
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
+import numpy as np
+import numpy.typing as npt
+
 from micropush.errors import HardwareError
-from micropush.hardware.block import SampleBlock
+from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.status import MoveStatus
+from micropush.spec.facts import SensorFacts
 
 __all__ = [
     "CAPABILITIES",
@@ -46,6 +50,7 @@ __all__ = [
     "Device",
     "DeviceGuard",
     "ForceSensor",
+    "ForceSource",
     "Rig",
     "RotationStage",
     "Stage",
@@ -93,28 +98,46 @@ class ForceSensor(Protocol):
     """The force-sensing cantilever, sampled at a fixed rate."""
 
     @property
-    def sample_rate_Hz(self) -> float:
-        """Sample rate, Hz."""
+    def facts(self) -> SensorFacts:
+        """What the force chain states of itself: sample rate, RMS noise, bandwidth, the
+        cantilever's stiffness, the zero's drift (the detectors follow them)."""
+        ...
+
+
+@runtime_checkable
+class ForceSource(Protocol):
+    """Force readings, and camera frames, for a rig whose stages are real: the source
+    takes the stage positions the rig recorded and gives the readings of the same
+    samples (a simulated cantilever following the stage, a lab's DAQ). A profile names
+    its source (:mod:`micropush.spec.source`); :func:`micropush.hardware.sources.make_source`
+    builds it."""
+
+    @property
+    def facts(self) -> SensorFacts:
+        """What the force chain states of itself (see :class:`ForceSensor`)."""
         ...
 
     @property
-    def noise_rms_N(self) -> float:
-        """The stated RMS noise of one reading, N."""
+    def frame_rate_Hz(self) -> float | None:
+        """The camera's frame rate (Hz), or None when the source gives no frames."""
         ...
 
     @property
-    def bandwidth_Hz(self) -> float:
-        """The stated bandwidth of the sensor chain, Hz."""
+    def start_xy(self) -> tuple[float, float] | None:
+        """Where the stage must be when the run starts (m): a simulated scene puts its
+        tip there; None for a real sensor, which reads wherever the stage is."""
         ...
 
-    @property
-    def stiffness_N_per_m(self) -> float:
-        """The cantilever's stiffness along its sensitive direction, N/m."""
+    def identify(self) -> str:
+        """Who the source is, in a few words."""
         ...
 
-    @property
-    def drift_N_per_sqrt_s(self) -> float:
-        """The stated random-walk density of the reading's zero, N/sqrt(s)."""
+    def step(
+        self, first_sample: int, stage_xy_m: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], tuple[Frame, ...]]:
+        """The force readings (N, not tared) of the samples whose stage positions (m,
+        ``(n, 2)``) are given, the first being run-wide sample ``first_sample``, and the
+        camera frames that fell among them."""
         ...
 
 

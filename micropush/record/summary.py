@@ -9,6 +9,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict
 
+from micropush.events import RunStatus
+
 __all__ = ["Pose", "PoseError", "StopStats", "Summary"]
 
 
@@ -74,7 +76,7 @@ class Summary(_Strict):
         micropush_version: version of micropush that wrote the run.
     """
 
-    status: Literal["succeeded", "failed", "aborted"]
+    status: RunStatus
     reason: str
     seed: int
     virtual_time_s: float

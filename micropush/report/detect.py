@@ -34,7 +34,6 @@ import numpy as np
 from micropush.errors import ConfigError, Issue
 from micropush.events import SAFETY_EVENTS, Event
 from micropush.signals.build import guard_bank
-from micropush.signals.context import SensorFacts
 from micropush.signals.replay import Mark, marks_from_records, replay
 
 __all__ = ["RecordedTrace", "detect_trace", "read_csv_trace", "read_run_trace", "read_trace"]
@@ -204,7 +203,7 @@ def detect_trace(trace: RecordedTrace, profile: Any) -> tuple[list[Event], float
     move mark without a force rate (a CSV's) gets the profile's stiffness times its
     speed."""
     rate = trace.sample_rate_Hz
-    facts = SensorFacts.of_profile(profile)
+    facts = profile.sensor_facts()
     facts = replace(facts, sample_rate_Hz=rate, bandwidth_Hz=min(facts.bandwidth_Hz, rate / 2))
     marks = [
         replace(m, rate=facts.stiffness_N_per_m * m.speed)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from micropush.spec.actions import TERMINALS
+from micropush.events import TERMINAL_STATES
 from micropush.spec.machine import MachineSpec
 
 __all__ = ["mermaid"]
@@ -43,7 +43,7 @@ class _Writer:
         """Draw ``machine`` at ``depth`` (indent), its states, outcomes and edges."""
         pad = "    " * depth
         ids = {name: self.new_id() for name in machine.states}
-        ends = {name: self.new_id() for name in TERMINALS}
+        ends = {name: self.new_id() for name in TERMINAL_STATES}
         for name, state in machine.states.items():
             sid = ids[name]
             if state.use is not None:
@@ -55,8 +55,8 @@ class _Writer:
                 self.lines.append(f'{pad}state "{_label(name)}" as {sid}')
                 assert state.action is not None
                 self.lines.append(f"{pad}{sid} : {state.action.kind}")
-        used = {t for s in machine.states.values() for t in s.targets() if t in TERMINALS}
-        for name in TERMINALS:
+        used = {t for s in machine.states.values() for t in s.targets() if t in TERMINAL_STATES}
+        for name in TERMINAL_STATES:
             if name in used:
                 self.lines.append(f'{pad}state "{name}" as {ends[name]}')
         self.lines.append(f"{pad}[*] --> {ids[machine.initial]}")

@@ -100,7 +100,7 @@ def check_profile(
             report.problems.append("the force reading is not finite")
         else:
             r["force_mean_uN"] = f"{1e6 * float(force.mean()):.4g}"
-            stated = rig.force.noise_rms_N
+            stated = rig.force.facts.noise_rms_N
             measured = float(force.std())
             r["force_noise_uN"] = f"{1e6 * measured:.4g} (stated {1e6 * stated:.4g})"
             if stated > 0 and measured > 5 * stated:

@@ -57,7 +57,6 @@ from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.safety import Limits, Supervisor
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
-from micropush.signals.context import SensorFacts
 from micropush.spec.expressions import (
     EdgeView,
     EventView,
@@ -232,7 +231,7 @@ class Executor:
                 force_limit=limits.force,
                 fault_stall=policy.fault_stall,
                 baseline=baseline,
-                sensor=SensorFacts.of(rig.force),
+                sensor=rig.force.facts,
             )
         self.tare_offset = 0.0
         self._tared = False
@@ -474,7 +473,7 @@ class Executor:
         self._tared = True
         end = self.rig.samples - 1
         self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, end), noise=noise)
-        stated = self.rig.force.noise_rms_N
+        stated = self.rig.force.facts.noise_rms_N
         if stated > 0 and noise > self.policy.noise_warning * stated:
             self._event(
                 Event(
@@ -656,7 +655,7 @@ class Executor:
             raise Abort(str(exc), "travel_limit") from exc
         stop_on = set(until) | set(SAFETY_EVENTS)
         start = self.rig.stage.position()
-        rate = force_rate(start, target, speed, self.rig.force.stiffness_N_per_m)
+        rate = force_rate(start, target, speed, self.rig.force.facts.stiffness_N_per_m)
         if self.on_device:
             assert self.rig.guard is not None
             status = self.rig.guard.move_until(target, speed, until, max_force)

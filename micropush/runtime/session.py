@@ -27,12 +27,7 @@ from micropush.runtime.executor import Abort, Executor
 from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.recorder import Channel, Recorder
 from micropush.runtime.safety import Limits
-from micropush.spec.capabilities import (
-    cone_problems,
-    press_problems,
-    required_capabilities,
-    settings_problems,
-)
+from micropush.spec.capabilities import run_problems
 from micropush.spec.messages import dotted
 from micropush.version import __version__
 
@@ -114,28 +109,13 @@ def default_run_dir(experiment_name: str, seed: int, root: Path = Path("runs")) 
 def check_capabilities(
     experiment: Any, profile: Any, resolve_macro: Callable[[str], Any], file: str = ""
 ) -> None:
-    """Raise ConfigError, naming the experiment and the profile, for each capability the
-    experiment needs that the profile's rig lacks, each of its settings the profile does
-    not allow and each push outside its friction cone."""
-    has = profile.capabilities()
+    """Raise ConfigError, naming the experiment and the profile, for everything that keeps
+    the experiment from running on the profile's rig
+    (:func:`~micropush.spec.capabilities.run_problems`)."""
+    where = file or f"<experiment {experiment.name}>"
     issues = [
-        Issue(
-            file or f"<experiment {experiment.name}>",
-            1,
-            1,
-            dotted(path),
-            f"{what} needs the {cap!r} capability; profile {profile.name!r} ({profile.kind}) "
-            f"has only: {', '.join(sorted(has))}",
-        )
-        for cap, (path, what) in required_capabilities(experiment, resolve_macro).items()
-        if cap not in has
-    ]
-    problems = settings_problems(experiment, profile)
-    problems += cone_problems(experiment, profile, resolve_macro)
-    problems += press_problems(experiment, profile, resolve_macro)
-    issues += [
-        Issue(file or f"<experiment {experiment.name}>", 1, 1, dotted(path), text)
-        for path, text in problems
+        Issue(where, 1, 1, dotted(path), text)
+        for path, text in run_problems(experiment, profile, resolve_macro)
     ]
     if issues:
         raise ConfigError(issues)
@@ -230,7 +210,7 @@ def run_experiment(
                     tip_friction=profile.tip_friction(),
                 )
                 try:
-                    status = ex.run_machine(_machine(experiment, resolve_macro), "run")
+                    status = ex.run_machine(experiment.top_machine(resolve_macro), "run")
                 except Abort as exc:
                     status, reason = "aborted", exc.reason
                 else:
@@ -273,13 +253,6 @@ def _finish_anyway(recorder: Recorder, summary: Summary) -> None:
     that error."""
     with contextlib.suppress(RecordError):
         recorder.finish(summary)
-
-
-def _machine(experiment: Any, resolve_macro: Callable[[str], Any]) -> Any:
-    run = experiment.run
-    if getattr(run, "use", None) is not None and not hasattr(run, "states"):
-        return resolve_macro(run.use).bind(dict(run.with_))
-    return run
 
 
 def _pose(pose: Any) -> dict[str, float] | None:

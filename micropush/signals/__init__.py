@@ -22,7 +22,6 @@ _LAZY = {
     "PressDetector": "detectors",
     "DetectorBank": "bank",
     "Context": "context",
-    "SensorFacts": "context",
     "Mark": "replay",
     "marks_from_records": "replay",
     "replay": "replay",

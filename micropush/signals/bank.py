@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from micropush.events import SAFETY_EVENTS, Event
 from micropush.signals.baseline import BaselineTracker, baseline_step
-from micropush.signals.context import Context, SensorFacts
+from micropush.signals.context import Context
 from micropush.signals.detectors import (
     BREAK_AWAY,
     CUSUM,
@@ -46,6 +46,7 @@ from micropush.signals.detectors import (
     _ratio_run,
     _threshold_run,
 )
+from micropush.spec.facts import SensorFacts
 
 __all__ = [
     "ENDS_MOVE",

@@ -7,8 +7,8 @@ from typing import Any
 
 from micropush.signals.bank import DetectorBank
 from micropush.signals.baseline import BaselineTracker
-from micropush.signals.context import SensorFacts
 from micropush.signals.detectors import KINDS, Detector, ThresholdDetector
+from micropush.spec.facts import SensorFacts
 
 __all__ = ["baseline_tracker", "build_detectors", "detector_from_spec", "guard_bank"]
 

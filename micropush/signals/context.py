@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
-__all__ = ["Context", "SensorFacts", "ema_alpha", "ema_noise_gain"]
+from micropush.spec.facts import SensorFacts
+
+__all__ = ["Context", "ema_alpha", "ema_noise_gain"]
 
 
 def ema_alpha(tau_s: float, dt_s: float) -> float:
@@ -34,62 +35,6 @@ def ema_noise_gain(tau_s: float, dt_s: float) -> float:
     every ``dt_s``: sqrt(a / (2 - a))."""
     a = ema_alpha(tau_s, dt_s)
     return math.sqrt(a / (2.0 - a))
-
-
-@dataclass(frozen=True)
-class SensorFacts:
-    """What a rig states about its force channel (SI).
-
-    Attributes:
-        sample_rate_Hz: samples per second.
-        noise_rms_N: the stated RMS noise of a reading, N.
-        bandwidth_Hz: the -3 dB bandwidth of the force chain, Hz.
-        stiffness_N_per_m: the cantilever's stiffness along its sensitive axis, N/m.
-        drift_N_per_sqrt_s: the random-walk density of the reading's zero, N/sqrt(s).
-    """
-
-    sample_rate_Hz: float
-    noise_rms_N: float
-    bandwidth_Hz: float
-    stiffness_N_per_m: float
-    drift_N_per_sqrt_s: float = 0.0
-
-    @classmethod
-    def of(cls, sensor: Any) -> SensorFacts:
-        """The facts of a :class:`~micropush.hardware.protocols.ForceSensor`."""
-        return cls(
-            float(sensor.sample_rate_Hz),
-            float(sensor.noise_rms_N),
-            float(sensor.bandwidth_Hz),
-            float(sensor.stiffness_N_per_m),
-            float(sensor.drift_N_per_sqrt_s),
-        )
-
-    @classmethod
-    def of_profile(cls, profile: Any) -> SensorFacts:
-        """The facts a hardware profile states (its ``sensor`` and ``pusher``)."""
-        from micropush.errors import ConfigError, Issue
-
-        sensor = getattr(profile, "sensor", None)
-        pusher = getattr(profile, "pusher", None)
-        if sensor is None or pusher is None:
-            raise ConfigError(
-                Issue(
-                    "<profile>",
-                    1,
-                    1,
-                    "sensor",
-                    f"profile {profile.name!r} states no "
-                    "sensor noise, bandwidth and stiffness for the detectors to follow",
-                )
-            )
-        return cls(
-            float(profile.sample_rate),
-            float(sensor.noise_rms),
-            float(sensor.bandwidth),
-            float(pusher.stiffness),
-            float(sensor.offset_drift),
-        )
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ from micropush.errors import ConfigError, Issue
 from micropush.events import Event
 from micropush.signals.context import Context, ema_alpha
 from micropush.spec.detectors import DETECTOR_SPECS
+from micropush.spec.facts import SAMPLE_RATE_HZ
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).
 LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
@@ -930,7 +931,7 @@ class ThresholdDetector(Detector):
         event: str,
         threshold: float,
         rearm: float = 0.5,
-        sample_rate_Hz: float = 10_000.0,
+        sample_rate_Hz: float = SAMPLE_RATE_HZ,
     ) -> None:
         if not (threshold >= 0 and math.isfinite(threshold)):
             raise ConfigError(Issue("<detector>", 0, 0, name, "threshold must be >= 0"))
@@ -957,7 +958,7 @@ class PressDetector(ThresholdDetector):
 
     NEVER = 1e3
 
-    def __init__(self, sample_rate_Hz: float = 10_000.0) -> None:
+    def __init__(self, sample_rate_Hz: float = SAMPLE_RATE_HZ) -> None:
         super().__init__("move", "pressed", self.NEVER, rearm=0.0, sample_rate_Hz=sample_rate_Hz)
 
     def press(self, max_force_N: float | None) -> None:
@@ -983,7 +984,7 @@ class FaultDetector(Detector):
         self,
         name: str = "fault",
         event: str = "fault",
-        sample_rate_Hz: float = 10_000.0,
+        sample_rate_Hz: float = SAMPLE_RATE_HZ,
         *,
         stall: float,
     ) -> None:

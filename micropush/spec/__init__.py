@@ -6,7 +6,6 @@ are strings with units in YAML and floats in SI units after validation.
 
 from micropush.spec.actions import (
     EVENTS,
-    TERMINALS,
     ActionSpec,
     ApproachAction,
     EstimateAction,
@@ -20,7 +19,7 @@ from micropush.spec.actions import (
     WaitAction,
 )
 from micropush.spec.base import SpecModel
-from micropush.spec.capabilities import required_capabilities, settings_problems
+from micropush.spec.capabilities import required_capabilities, run_problems, settings_problems
 from micropush.spec.detectors import (
     DETECTOR_SPECS,
     BreakAwayDetectorSpec,
@@ -41,6 +40,7 @@ from micropush.spec.experiment import (
     WorkpieceSpec,
 )
 from micropush.spec.expressions import ExpressionError, check_expression, evaluate
+from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
 from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.machine import ExitSpec, MachineSpec, StateSpec
@@ -60,6 +60,7 @@ from micropush.spec.profile import (
     RunPolicySpec,
     SensorSpec,
     SimulatedProfileSpec,
+    SimulatedSourceSpec,
     StageAxisSpec,
     StagesSpec,
 )
@@ -73,11 +74,12 @@ from micropush.spec.scene import (
     SupportsSpec,
     WallSpec,
 )
+from micropush.spec.source import SourceSpec, source_kind, source_kinds
 
 __all__ = [
     "DETECTOR_SPECS",
     "EVENTS",
-    "TERMINALS",
+    "SAMPLE_RATE_HZ",
     "ActionSpec",
     "ApproachAction",
     "BaselineSpec",
@@ -122,11 +124,14 @@ __all__ = [
     "RunSpec",
     "RunUseSpec",
     "SceneSpec",
+    "SensorFacts",
     "SensorSpec",
     "SetAction",
     "SettingsSpec",
     "ShapeSpec",
     "SimulatedProfileSpec",
+    "SimulatedSourceSpec",
+    "SourceSpec",
     "SpecModel",
     "StageAxisSpec",
     "StagesSpec",
@@ -143,5 +148,8 @@ __all__ = [
     "default_detectors",
     "evaluate",
     "required_capabilities",
+    "run_problems",
     "settings_problems",
+    "source_kind",
+    "source_kinds",
 ]

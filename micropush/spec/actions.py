@@ -21,7 +21,6 @@ from micropush.units import Angle, Force, Length, Time, Velocity
 
 __all__ = [
     "EVENTS",
-    "TERMINALS",
     "ActionSpec",
     "ApproachAction",
     "EstimateAction",
@@ -39,7 +38,6 @@ __all__ = [
 #: Event names a state may react to (``succeeded``/``failed`` end a ``use:`` state).
 EVENTS: tuple[str, ...] = EVENT_TYPES
 #: Final outcomes of a machine; valid targets of ``on`` besides its own states.
-TERMINALS: tuple[str, ...] = ("succeeded", "failed", "aborted")
 
 
 def _event_name(value: object) -> str:

@@ -26,9 +26,11 @@ from micropush.spec.messages import Path
 __all__ = [
     "ACTION_NEEDS",
     "actions",
+    "capability_problems",
     "cone_problems",
     "press_problems",
     "required_capabilities",
+    "run_problems",
     "settings_problems",
     "start_problems",
 ]
@@ -56,12 +58,12 @@ def actions(
     it, the action spec (at the variables' initial values) and which of its fields a
     variable fills in when it runs."""
     found: list[tuple[Path, str, Any, set[str]]] = []
-    run = experiment.run
-    if getattr(run, "states", None) is None:
-        machine = resolve_macro(run.use).bind(dict(run.with_))
-        _machine(machine, ("run", "use"), resolve_macro, found, f"macro {run.use!r}", depth=0)
+    machine = experiment.top_machine(resolve_macro)
+    if experiment.machine() is None:
+        via = f"macro {experiment.run.use!r}"
+        _machine(machine, ("run", "use"), resolve_macro, found, via, depth=0)
     else:
-        _machine(run, ("run",), resolve_macro, found, "", depth=0)
+        _machine(machine, ("run",), resolve_macro, found, "", depth=0)
     return found
 
 
@@ -80,6 +82,40 @@ def required_capabilities(
     if experiment.goal is not None:
         found.setdefault("camera", (("goal",), "the goal (judged on the camera's pose estimate)"))
     return found
+
+
+def capability_problems(
+    experiment: Any, profile: Any, resolve_macro: Callable[[str], Any]
+) -> list[tuple[Path, str]]:
+    """Each capability the experiment needs that the profile's rig lacks, as (data path
+    where the experiment first needs it, what is wrong)."""
+    has = profile.capabilities()
+    return [
+        (
+            path,
+            f"{what} needs the {cap!r} capability; profile {profile.name!r} ({profile.kind}) "
+            f"has only: {', '.join(sorted(has))}",
+        )
+        for cap, (path, what) in required_capabilities(experiment, resolve_macro).items()
+        if cap not in has
+    ]
+
+
+def run_problems(
+    experiment: Any, profile: Any, resolve_macro: Callable[[str], Any]
+) -> list[tuple[Path, str]]:
+    """Everything that keeps ``experiment`` from running on ``profile``, found before
+    anything moves, as (data path, what is wrong): a capability the rig lacks, a setting
+    the profile does not allow, a simulated tip's start its stages cannot reach, a push
+    outside its friction cone, a press at or above the force limit. The loader and the
+    runtime both ask this."""
+    return [
+        *capability_problems(experiment, profile, resolve_macro),
+        *settings_problems(experiment, profile),
+        *start_problems(experiment, profile),
+        *cone_problems(experiment, profile, resolve_macro),
+        *press_problems(experiment, profile, resolve_macro),
+    ]
 
 
 def _machine(

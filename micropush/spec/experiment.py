@@ -8,10 +8,12 @@ SI units after validation.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import Discriminator, Field, Tag
 
+from micropush.resources import DEFAULT_PROFILE
 from micropush.spec.base import SpecModel
 from micropush.spec.detectors import DetectorSpec
 from micropush.spec.geometry import Pose, ShapeSpec
@@ -20,6 +22,9 @@ from micropush.spec.machine import MachineSpec
 from micropush.spec.quantities import PositiveLength, Scalar
 from micropush.spec.scene import SceneSpec
 from micropush.units import Angle, Force, Length
+
+if TYPE_CHECKING:
+    from micropush.spec.macro import MacroSpec
 
 __all__ = [
     "ExperimentSpec",
@@ -87,7 +92,7 @@ class ExperimentSpec(SpecModel):
 
     name: str
     description: str = ""
-    profile: str = "simulated"
+    profile: str = DEFAULT_PROFILE
     seed: Annotated[int, Field(ge=0)] = 0
     workpiece: WorkpieceSpec
     scene: SceneSpec = Field(default_factory=SceneSpec)
@@ -100,3 +105,11 @@ class ExperimentSpec(SpecModel):
     def machine(self) -> MachineSpec | None:
         """The inline machine of ``run``, or None when ``run`` names a macro."""
         return self.run if isinstance(self.run, MachineSpec) else None
+
+    def top_machine(self, resolve_macro: Callable[[str], MacroSpec]) -> MachineSpec:
+        """The machine the run executes: the inline one, or the macro ``run`` names
+        (resolved by ``resolve_macro``) bound by its ``with:`` values."""
+        run = self.run
+        if isinstance(run, MachineSpec):
+            return run
+        return resolve_macro(run.use).bind(dict(run.with_))

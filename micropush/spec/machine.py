@@ -32,7 +32,8 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from micropush.spec.actions import TERMINALS, ActionSpec, EventName
+from micropush.events import TERMINAL_STATES
+from micropush.spec.actions import ActionSpec, EventName
 from micropush.spec.base import SpecModel
 from micropush.spec.expressions import (
     BUILTIN_SAMPLES,
@@ -194,10 +195,10 @@ def check_machine(
             at: tuple[str | int, ...] = ("states", name, "on", event)
             if index is not None:
                 at = (*at, index)
-            if target not in states and target not in TERMINALS:
+            if target not in states and target not in TERMINAL_STATES:
                 text = (
                     f"no state {target!r}; expected a state ({listed}) or one of: "
-                    f"{', '.join(TERMINALS)}"
+                    f"{', '.join(TERMINAL_STATES)}"
                 )
                 errors.append(
                     _error("state_name", text, (*at, "to") if index is not None else at, target)

@@ -15,13 +15,23 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal, Self
 
-from pydantic import Field, PrivateAttr, ValidationError, model_validator
+from pydantic import (
+    Field,
+    PrivateAttr,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from micropush.errors import ConfigError, Issue
 from micropush.spec.base import SpecModel
 from micropush.spec.detectors import DetectorSpec, default_detectors
+from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.spec.limits import LimitsSpec
 from micropush.spec.quantities import NonNegativeLength, Point2, PositiveLength, Range
+from micropush.spec.source import SourceSpec, source_kind, source_kinds
 from micropush.units import (
     Acceleration,
     Angle,
@@ -53,8 +63,8 @@ __all__ = [
     "RtVisionSpec",
     "RunPolicySpec",
     "SensorSpec",
-    "SimulatedForceSpec",
     "SimulatedProfileSpec",
+    "SimulatedSourceSpec",
     "StageAxisSpec",
     "StagesSpec",
 ]
@@ -140,7 +150,7 @@ class ProfileSpec(SpecModel):
     name: str
     kind: str
     description: str = ""
-    sample_rate: PositiveFrequency = "10 kHz"
+    sample_rate: PositiveFrequency = f"{SAMPLE_RATE_HZ:g} Hz"
     block: PositiveTime = "50 ms"
     guard: GuardSpec = Field(default_factory=GuardSpec)
     runtime: RunPolicySpec = Field(default_factory=RunPolicySpec)
@@ -206,10 +216,37 @@ class ProfileSpec(SpecModel):
         :data:`micropush.hardware.protocols.CAPABILITIES`)."""
         return frozenset(self.KIND_CAPABILITIES)
 
+    def sensor_facts(self) -> SensorFacts:
+        """What the profile states of its force chain, which the detectors' levels and
+        times follow: rate, noise, bandwidth, stiffness, drift. A kind whose profiles
+        state them says so here; this base states none."""
+        raise ConfigError(
+            Issue(
+                "<profile>",
+                1,
+                1,
+                "kind",
+                f"profile {self.name!r} ({self.kind}) states no force chain (noise, "
+                "bandwidth, stiffness) for the detectors to follow",
+            )
+        )
+
     @property
     def block_samples(self) -> int:
         """Samples per runtime block."""
         return max(1, round(self.block * self.sample_rate))
+
+
+def _facts(rate: float, sensor: SensorSpec | RtSensorSpec, stiffness: float) -> SensorFacts:
+    """The facts a profile states: its sample rate, a sensor section's noise, bandwidth
+    and drift, the cantilever's stiffness."""
+    return SensorFacts(
+        float(rate),
+        float(sensor.noise_rms),
+        float(sensor.bandwidth),
+        float(stiffness),
+        float(sensor.offset_drift),
+    )
 
 
 # ---------------------------------------------------------------------------- simulated
@@ -426,6 +463,9 @@ class SimulatedProfileSpec(ProfileSpec):
     def tip_friction(self) -> float | None:
         return self.pusher.tip_friction
 
+    def sensor_facts(self) -> SensorFacts:
+        return _facts(self.sample_rate, self.sensor, self.pusher.stiffness)
+
     def with_settings(self, settings: dict[str, float]) -> Self:
         if not settings:
             return self
@@ -465,17 +505,68 @@ class PiAxesSpec(SpecModel):
     on_target_window: PositiveLength = "0.1 um"
 
 
-class SimulatedForceSpec(SpecModel):
+class SimulatedSourceSpec(SourceSpec):
     """A simulated force sensor for a rig whose stages are real: a cantilever and the
     experiment's scene on the host, its tip following the stage positions the
-    controller records. Until a lab's sensor is wired in, this is where force comes
-    from; every field means what it means in a simulated profile."""
+    controller records (and a camera over the scene). Until a lab's sensor is wired in,
+    this is where force comes from; every field means what it means in a simulated
+    profile."""
 
     kind: Literal["simulated"] = "simulated"
     pusher: PusherSpec = Field(default_factory=PusherSpec)
     sensor: SensorSpec = Field(default_factory=SensorSpec)
     contacts: ContactsSpec = Field(default_factory=ContactsSpec)
     camera: CameraSpec | None = Field(default_factory=CameraSpec)
+
+    def sensor_facts(self, sample_rate_Hz: float) -> SensorFacts:
+        return _facts(sample_rate_Hz, self.sensor, self.pusher.stiffness)
+
+    def capabilities(self) -> frozenset[str]:
+        return frozenset({"force", "camera"} if self.camera is not None else {"force"})
+
+    def frame_rate_Hz(self) -> float | None:
+        return None if self.camera is None else float(self.camera.frame_rate)
+
+    def settable(self) -> dict[str, tuple[float, float]]:
+        return {"tip_friction": self.pusher.tip_friction_range}
+
+    def tip_friction(self) -> float | None:
+        return self.pusher.tip_friction
+
+    def with_settings(self, settings: dict[str, float]) -> Self:
+        if not settings:
+            return self
+        return self.model_copy(update={"pusher": self.pusher.model_copy(update=settings)})
+
+    def simulated_profile(self, name: str, sample_rate_Hz: float) -> SimulatedProfileSpec:
+        """The simulated profile the source's world, sensor and camera are built from:
+        its cantilever, sensor, contacts and camera at the rig's rate."""
+        data = {
+            "name": name,
+            "kind": "simulated",
+            "sample_rate": sample_rate_Hz,
+            "guard": {"site": "host", "latency": 0.0, "link_latency": 0.0},
+            "pusher": self.pusher.model_dump(),
+            "sensor": self.sensor.model_dump(),
+            "contacts": self.contacts.model_dump(),
+            "camera": None if self.camera is None else self.camera.model_dump(),
+        }
+        return SimulatedProfileSpec.model_validate(data, context={"si": True})
+
+
+def _source_of_its_kind(value: Any, handler: ValidatorFunctionWrapHandler) -> SourceSpec:
+    """A ``force:`` section validated by the spec model of the source it names."""
+    if isinstance(value, dict):
+        kind = value.get("kind", "simulated")
+        entry = source_kind(kind) if isinstance(kind, str) else None
+        if entry is None:
+            known = ", ".join(sorted(source_kinds()))
+            raise PydanticCustomError(
+                "source_kind", f"unknown source kind {kind!r}; expected one of: {known}"
+            )
+        return entry.profile_spec().model_validate(value)
+    validated: SourceSpec = handler(value)
+    return validated
 
 
 class PiProfileSpec(ProfileSpec):
@@ -488,7 +579,9 @@ class PiProfileSpec(ProfileSpec):
     kind: Literal["pi"]
     controller: PiControllerSpec = Field(default_factory=PiControllerSpec)
     axes: PiAxesSpec = Field(default_factory=PiAxesSpec)
-    force: SimulatedForceSpec = Field(default_factory=SimulatedForceSpec)
+    force: Annotated[SourceSpec, WrapValidator(_source_of_its_kind)] = Field(
+        default_factory=SimulatedSourceSpec
+    )
     guard: GuardSpec = Field(default_factory=lambda: GuardSpec(site="host"))
 
     KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force"})
@@ -508,14 +601,16 @@ class PiProfileSpec(ProfileSpec):
                     self.sample_rate,
                 )
             )
-        if not self.force.sensor.bandwidth < nyquist:
+        bandwidth = self.force.sensor_facts(self.sample_rate).bandwidth_Hz
+        if not bandwidth < nyquist:
+            where = ("force", "sensor", "bandwidth")
             problems.append(
                 (
-                    ("force", "sensor", "bandwidth"),
-                    f"{self.force.sensor.bandwidth:g} Hz is not below half the sample rate "
+                    where if isinstance(self.force, SimulatedSourceSpec) else ("force",),
+                    f"{bandwidth:g} Hz is not below half the sample rate "
                     f"({nyquist:g} Hz): the sampled chain cannot have it; expected a lower "
                     "bandwidth or a higher sample_rate",
-                    self.force.sensor.bandwidth,
+                    bandwidth,
                 )
             )
         if problems:
@@ -529,8 +624,7 @@ class PiProfileSpec(ProfileSpec):
         return self
 
     def capabilities(self) -> frozenset[str]:
-        extra = {"camera"} if self.force.camera is not None else set()
-        return self.KIND_CAPABILITIES | extra
+        return self.KIND_CAPABILITIES | self.force.capabilities()
 
     def link(self) -> str:
         c = self.controller
@@ -540,37 +634,18 @@ class PiProfileSpec(ProfileSpec):
         return f"GCS2 over serial {c.device} at {c.baudrate} baud{via}"
 
     def settable(self) -> dict[str, tuple[float, float]]:
-        return {"tip_friction": self.force.pusher.tip_friction_range}
+        return self.force.settable()
 
     def tip_friction(self) -> float | None:
-        return self.force.pusher.tip_friction
+        return self.force.tip_friction()
+
+    def sensor_facts(self) -> SensorFacts:
+        return self.force.sensor_facts(self.sample_rate)
 
     def with_settings(self, settings: dict[str, float]) -> Self:
         if not settings:
             return self
-        pusher = self.force.pusher.model_copy(update=settings)
-        force = self.force.model_copy(update={"pusher": pusher})
-        return self.model_copy(update={"force": force})
-
-    def simulated_view(self) -> SimulatedProfileSpec:
-        """The simulated profile the host-side force simulation is built from: this
-        profile's rates, guard and force source."""
-        return _simulated_view(self)
-
-
-def _simulated_view(profile: PiProfileSpec) -> SimulatedProfileSpec:
-    data = {
-        "name": profile.name,
-        "kind": "simulated",
-        "sample_rate": profile.sample_rate,
-        "block": profile.block,
-        "guard": {"site": "host", "latency": 0.0, "link_latency": profile.guard.link_latency},
-        "pusher": profile.force.pusher.model_dump(),
-        "sensor": profile.force.sensor.model_dump(),
-        "contacts": profile.force.contacts.model_dump(),
-        "camera": None if profile.force.camera is None else profile.force.camera.model_dump(),
-    }
-    return SimulatedProfileSpec.model_validate(data, context={"si": True})
+        return self.model_copy(update={"force": self.force.with_settings(settings)})
 
 
 # ---------------------------------------------------------------------- realtime target
@@ -680,6 +755,9 @@ class RtProfileSpec(ProfileSpec):
 
     def settable(self) -> dict[str, tuple[float, float]]:
         return dict(self.experiment_settings)
+
+    def sensor_facts(self) -> SensorFacts:
+        return _facts(self.sample_rate, self.sensor, self.sensor.stiffness)
 
     def with_settings(self, settings: dict[str, float]) -> Self:
         refused = sorted(set(settings) - set(self.experiment_settings))

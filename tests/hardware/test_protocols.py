@@ -43,13 +43,7 @@ class BadMover:
 
 def test_members() -> None:
     assert protocol_members(Stage) == {"move", "stop", "position"}
-    assert protocol_members(ForceSensor) == {
-        "sample_rate_Hz",
-        "noise_rms_N",
-        "drift_N_per_sqrt_s",
-        "bandwidth_Hz",
-        "stiffness_N_per_m",
-    }
+    assert protocol_members(ForceSensor) == {"facts"}
     assert protocol_members(Camera) == {"frame_rate_Hz"}
     assert protocol_members(DeviceGuard) == {"latency_s", "configure", "tare", "move_until"}
     assert protocol_members(Device) == {"name", "connect"}

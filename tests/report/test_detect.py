@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from micropush.cli import main
+from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events
+from micropush.runtime.session import run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 PUSH = ROOT / "experiments" / "push_until_obstacle.yaml"
@@ -108,3 +111,23 @@ def test_signal_events_before_the_first_tare_are_left_out(run_dir: Path, capsys)
     first_tare = min(r["t"] for r in read_events(run_dir) if r["type"] == "tare")
     events = _events(capsys, str(run_dir))
     assert events and all(float(e["t"]) > first_tare for e in events)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", ["pi_p611_e727", "rt_target_can"])
+def test_a_run_recorded_on_a_rig_replays_with_its_own_profile(
+    name: str, serve: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    experiment = load_experiment(ROOT / "experiments" / "push_once.yaml")
+    with serve(resolve_profile(name), experiment) as profile:
+        result = run_experiment(experiment, profile, resolve_macro, out_dir=tmp_path / "run")
+    assert result.summary.status == "succeeded", result.summary.reason
+    capsys.readouterr()
+    # the run's own profile.yaml, of kind pi or rt, gives the detectors
+    events = _events(capsys, str(result.run_dir))
+    live = [r for r in read_events(result.run_dir) if r["type"] == "contact"]
+    assert live, "the run stopped on its contact"
+    replayed = [(e["type"], e["t"]) for e in events]
+    for r in live:
+        assert (r["type"], pytest.approx(r["t"], abs=1e-9)) in replayed
+    # and the profile named on the command line, by its built-in name
+    assert _events(capsys, str(result.run_dir), "--profile", name) == events

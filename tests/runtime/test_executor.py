@@ -21,7 +21,7 @@ from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals, read_summary, read_transitions
 from micropush.runtime.executor import Abort, Executor, Outcome
 from micropush.runtime.safety import Limits
-from micropush.runtime.session import _machine, run_experiment
+from micropush.runtime.session import run_experiment
 from micropush.spec.actions import TareAction
 from micropush.spec.detectors import ThresholdDetectorSpec
 from micropush.spec.profile import BaselineSpec
@@ -321,7 +321,7 @@ def test_a_device_that_fails_mid_state_ends_the_machine_aborted(
 
     monkeypatch.setattr(rig, "read", failing_read)
     with pytest.raises(HardwareError, match="no heartbeat"):
-        ex.run_machine(_machine(setup[0], resolve_macro), "run")
+        ex.run_machine(setup[0].top_machine(resolve_macro), "run")
     last = rec.transitions[-1]
     assert last["to"] == "aborted" and last["event"] == "fault"
     assert last["detail"] == "HardwareError: realtime target: no heartbeat for 15 ms"

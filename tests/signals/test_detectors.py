@@ -23,7 +23,7 @@ import pytest
 
 from micropush.errors import ConfigError
 from micropush.events import Event
-from micropush.signals.context import Context, SensorFacts
+from micropush.signals.context import Context
 from micropush.signals.detectors import (
     BreakAwayDetector,
     CusumDetector,
@@ -38,6 +38,7 @@ from micropush.spec.detectors import (
     EnvelopeDetectorSpec,
     LevelDetectorSpec,
 )
+from micropush.spec.facts import SensorFacts
 
 from .streaming import stream
 

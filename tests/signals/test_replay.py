@@ -11,7 +11,6 @@ from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals
 from micropush.runtime import run_experiment
 from micropush.signals.build import guard_bank
-from micropush.signals.context import SensorFacts
 from micropush.signals.replay import Mark, marks_from_records, replay
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,7 +35,7 @@ def test_replaying_a_run_gives_its_zero_and_its_events(tmp_path: Path, site: str
         force_limit=limits.force,
         fault_stall=profile.runtime.fault_stall,
         baseline=profile.baseline,
-        sensor=SensorFacts.of_profile(profile),
+        sensor=profile.sensor_facts(),
     )
     events, zero = replay(bank, sig["t"], sig["force"], marks)
     np.testing.assert_array_equal(zero, sig["zero"])

@@ -23,6 +23,7 @@ from micropush.spec import (
     SceneSpec,
     ShapeSpec,
     SimulatedProfileSpec,
+    SimulatedSourceSpec,
     SpecModel,
     StateSpec,
     SupportsSpec,
@@ -40,23 +41,10 @@ def _errors(model: type[SpecModel], data: Any) -> list[tuple[tuple[Any, ...], st
 def test_all_is_complete() -> None:
     # an installed micropush is a pytest plugin's distribution, whose modules pytest
     # rewrites, adding its own helpers ("@py_builtins"): names no code can spell
+    import pkgutil
+
     public = {n for n in dir(spec_pkg) if n.isidentifier() and not n.startswith("_")}
-    modules = {
-        "actions",
-        "base",
-        "capabilities",
-        "detectors",
-        "experiment",
-        "expressions",
-        "geometry",
-        "limits",
-        "machine",
-        "macro",
-        "messages",
-        "profile",
-        "quantities",
-        "scene",
-    }
+    modules = {m.name for m in pkgutil.iter_modules(spec_pkg.__path__)}
     assert set(spec_pkg.__all__) == public - modules
 
 
@@ -110,10 +98,14 @@ def test_each_kind_has_its_own_fields() -> None:
     assert pi.guard.site == "host" and pi.capabilities() == {"stage", "force", "camera"}
     blind = PiProfileSpec(name="p", kind="pi", force={"camera": None})
     assert blind.capabilities() == {"stage", "force"}
+    assert isinstance(pi.force, SimulatedSourceSpec)
     assert pi.settable() == {"tip_friction": pi.force.pusher.tip_friction_range}
     assert pi.with_settings({"tip_friction": 0.8}).tip_friction() == 0.8
-    view = pi.simulated_view()
+    view = pi.force.simulated_profile(pi.name, pi.sample_rate)
     assert (view.sample_rate, view.sensor, view.guard.site) == (1e4, pi.force.sensor, "host")
+    assert pi.sensor_facts() == view.sensor_facts()
+    with pytest.raises(ValidationError, match="unknown source kind 'daq'"):
+        PiProfileSpec(name="p", kind="pi", force={"kind": "daq"})
     with pytest.raises(ValidationError, match="divided by a whole number"):
         PiProfileSpec(
             name="p", kind="pi", sample_rate="3 kHz", guard={"site": "host", "latency": "1 ms"}

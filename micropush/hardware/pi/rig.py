@@ -19,8 +19,10 @@ recorder on both axes' actual positions
   calls :meth:`stop`. The controller's errors (``ERR?`` after each command) arrive as
   micropush's: error 7 (out of limits) as a :class:`~micropush.errors.SafetyViolation`.
 
-Force comes from the profile's ``force`` source: today the simulated cantilever of
-:mod:`micropush.hardware.sim.follower`, whose tip follows the recorded positions.
+Force, and camera frames, come from the source the profile's ``force:`` names
+(:mod:`micropush.spec.source`, built by :func:`~micropush.hardware.sources.make_source`):
+the built-in ``simulated`` one is a cantilever whose tip follows the recorded positions;
+a lab plugs in its own DAQ or camera the same way, and this driver imports neither.
 """
 
 from __future__ import annotations
@@ -35,11 +37,11 @@ import numpy as np
 
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.block import SampleBlock
-from micropush.hardware.device import ForceFacts, RigDevice, StatedForceSensor
+from micropush.hardware.device import RigDevice, StatedForceSensor
 from micropush.hardware.pi.gcs import GcsClient
 from micropush.hardware.pi.pipython_link import open_pipython_device
 from micropush.hardware.rig import RigBase
-from micropush.hardware.sim.follower import FollowingSimulation
+from micropush.hardware.sources import make_source
 from micropush.hardware.status import MoveStatus
 
 __all__ = ["PiRig"]
@@ -75,13 +77,13 @@ class _Stage(_Device):
 
 class _Camera(_Device):
     def identify(self) -> str:
-        return "simulated camera over the simulated scene"
+        return f"the camera of {self._rig.source.identify()}"
 
     @property
     def frame_rate_Hz(self) -> float:
-        camera = self._rig.profile.force.camera
-        assert camera is not None
-        return float(camera.frame_rate)
+        rate = self._rig.source.frame_rate_Hz
+        assert rate is not None
+        return rate
 
 
 class PiRig(RigBase):
@@ -105,31 +107,27 @@ class PiRig(RigBase):
         self.guard_site: str = "host"
         self.connect_timeout_s = max(10.0, 4 * float(profile.controller.timeout))
         self.identity = "not connected"
-        self.sim = FollowingSimulation(profile.simulated_view(), experiment, seed, truth)
+        self.source = make_source(
+            profile.force,
+            name=profile.name,
+            sample_rate_Hz=self.sample_rate_Hz,
+            experiment=experiment,
+            seed=seed,
+            truth=truth,
+        )
         self._axes = (profile.axes.x, profile.axes.y)
         self._client: GcsClient | None = None
         self._lock = threading.Lock()
         self._read = 0
-        self._position = self.sim.pusher_start
+        start = self.source.start_xy
+        self._position = start if start is not None else (math.nan, math.nan)
         self._travel: dict[str, tuple[float, float]] = {}
         self._status: MoveStatus | None = None
         self._end: tuple[str, int] | None = None
         self._inside_since: int | None = None
         self.stage = _Stage(self, "stage")
-        f = profile.force
-        self.force = StatedForceSensor(
-            self,
-            "force",
-            ForceFacts(
-                self.sample_rate_Hz,
-                float(f.sensor.noise_rms),
-                float(f.sensor.bandwidth),
-                float(f.pusher.stiffness),
-                float(f.sensor.offset_drift),
-            ),
-            f"simulated cantilever following the stage (profile {self.name!r})",
-        )
-        self.camera = _Camera(self, "camera") if profile.force.camera is not None else None
+        self.force = StatedForceSensor(self, "force", self.source.facts, self.source.identify())
+        self.camera = _Camera(self, "camera") if self.source.frame_rate_Hz is not None else None
         self.guard = None
         self.rotation = None
 
@@ -193,7 +191,7 @@ class PiRig(RigBase):
         xy = client.read_records(s0 + 1, n, [1, 2]) * 1e-6 if n else np.zeros((0, 2))
         if xy.shape != (n, 2):
             raise HardwareError(f"PI controller: asked for {n} recorded points, got {xy.shape[0]}")
-        force, frames = self.sim.step(s0, xy)
+        force, frames = self.source.step(s0, xy)
         self._track_arrival(s0, xy)
         self._read = s0 + n
         if n:
@@ -244,17 +242,12 @@ class PiRig(RigBase):
             self._travel = client.travel(list(self._axes))
             for axis in self._axes:
                 client.set_servo(axis, True)
-            start = self.sim.pusher_start
-            self._check_travel(start)
-            client.set_velocity(dict.fromkeys(self._axes, HOMING_SPEED))
-            client.move(dict(zip(self._axes, start, strict=True)))
-            here = client.positions(list(self._axes))
-            far = max(abs(here[a] - p) for a, p in zip(self._axes, start, strict=True))
-            deadline = time.monotonic() + far / HOMING_SPEED + 2.0
-            while not all(client.on_target(list(self._axes)).values()):
-                if time.monotonic() > deadline:
-                    raise HardwareError("PI controller: the stage did not settle at the start")
-                time.sleep(0.005)
+            start = self.source.start_xy
+            if start is not None:
+                self._home(client, start)
+            else:
+                here = client.positions(list(self._axes))
+                self._position = (here[self._axes[0]], here[self._axes[1]])
             divider = round(float(c.servo_rate) / self.sample_rate_Hz)
             client.configure_recorder(1, self._axes[0], 2)
             client.configure_recorder(2, self._axes[1], 2)
@@ -263,6 +256,19 @@ class PiRig(RigBase):
             client.close()
             raise
         self._client = client
+
+    def _home(self, client: GcsClient, start: tuple[float, float]) -> None:
+        """Bring the stage to where the source's scene starts the tip, and let it settle."""
+        self._check_travel(start)
+        client.set_velocity(dict.fromkeys(self._axes, HOMING_SPEED))
+        client.move(dict(zip(self._axes, start, strict=True)))
+        here = client.positions(list(self._axes))
+        far = max(abs(here[a] - p) for a, p in zip(self._axes, start, strict=True))
+        deadline = time.monotonic() + far / HOMING_SPEED + 2.0
+        while not all(client.on_target(list(self._axes)).values()):
+            if time.monotonic() > deadline:
+                raise HardwareError("PI controller: the stage did not settle at the start")
+            time.sleep(0.005)
 
     def _check_travel(self, target: tuple[float, float]) -> None:
         for axis, value in zip(self._axes, target, strict=True):

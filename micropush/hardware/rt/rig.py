@@ -39,7 +39,7 @@ import numpy as np
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.events import Event
 from micropush.hardware.block import Frame, SampleBlock
-from micropush.hardware.device import ForceFacts, RigDevice, StatedForceSensor
+from micropush.hardware.device import RigDevice, StatedForceSensor
 from micropush.hardware.rig import RigBase
 from micropush.hardware.rt.heartbeat import HeartbeatProcess, start_beating
 from micropush.hardware.rt.messages import (
@@ -268,17 +268,10 @@ class RtTargetRig(RigBase):
         self._last_event: dict[str, Event] = {}
         self._link = _Link(self, "target")
         self.stage = _Stage(self, "stage")
-        sensor = profile.sensor
         self.force = StatedForceSensor(
             self,
             "force",
-            ForceFacts(
-                self.sample_rate_Hz,
-                float(sensor.noise_rms),
-                float(sensor.bandwidth),
-                float(sensor.stiffness),
-                float(sensor.offset_drift),
-            ),
+            profile.sensor_facts(),
             f"the target's force chain, as profile {self.name!r} states it",
         )
         self.guard = _Guard(self, "guard")

@@ -25,6 +25,7 @@ import numpy.typing as npt
 
 from micropush.errors import MechanicsError
 from micropush.hardware.block import Frame
+from micropush.spec.facts import SAMPLE_RATE_HZ
 
 __all__ = ["Camera", "CameraParams", "pose_from_vertices"]
 
@@ -49,7 +50,7 @@ class CameraParams:
     frame_rate_Hz: float = 30.0
     pixel_size_m: float = 2e-6
     pixel_noise_px: float = 0.3
-    sample_rate_Hz: float = 10_000.0
+    sample_rate_Hz: float = SAMPLE_RATE_HZ
 
     def __post_init__(self) -> None:
         if not (self.frame_rate_Hz > 0.0 and np.isfinite(self.frame_rate_Hz)):

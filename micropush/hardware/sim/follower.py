@@ -1,12 +1,14 @@
-"""A simulated cantilever and scene for a rig whose stages are real.
+"""A simulated cantilever and scene for a rig whose stages are real: the ``simulated``
+force source.
 
 A rig with real stages and no force sensor yet (a PI stage before the lab wires in its
 cantilever) still runs experiments: :class:`FollowingSimulation` holds the pushing world
-of the experiment's scene, the force sensor and the camera of a simulated profile, and
-steps them with the stage positions the controller recorded, sample by sample. The
+of the experiment's scene, the force sensor and the camera its source spec describes,
+and steps them with the stage positions the controller recorded, sample by sample. The
 world never moves the stage: the tip goes where the real stage went, and the force it
 meets is what the simulated sensor reads. The world's truth goes to a sink, as the
-simulated rig's does.
+simulated rig's does. It has the
+:class:`~micropush.hardware.protocols.ForceSource` capability.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from micropush.hardware.sim.rig import (
 from micropush.hardware.sim.world import world_params
 from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
+from micropush.spec.facts import SensorFacts
+from micropush.spec.profile import SimulatedSourceSpec
 
 __all__ = ["FollowingSimulation"]
 
@@ -34,11 +38,12 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class FollowingSimulation:
-    """The scene, sensor and camera of ``profile`` (a simulated profile), following a
-    stage.
+    """The scene, sensor and camera of a ``simulated`` source, following a stage.
 
     Args:
-        profile: a simulated profile: its pusher, sensor, contacts, camera and rate.
+        spec: the source's spec: its cantilever, sensor, contacts and camera.
+        name: the rig's name.
+        sample_rate_Hz: the rig's sample rate, Hz.
         experiment: the experiment whose ``scene`` is the truth.
         seed: the run's seed; world, sensor and camera draw from their own streams, as
             in the simulated rig.
@@ -46,11 +51,21 @@ class FollowingSimulation:
     """
 
     def __init__(
-        self, profile: Any, experiment: Any, seed: int, truth: TruthSink | None = None
+        self,
+        spec: SimulatedSourceSpec,
+        *,
+        name: str,
+        sample_rate_Hz: float,
+        experiment: Any,
+        seed: int,
+        truth: TruthSink | None = None,
     ) -> None:
+        profile = spec.simulated_profile(name, sample_rate_Hz)
         world_seq, sensor_seq, camera_seq, _ = np.random.SeedSequence(seed).spawn(4)
+        self.name = name
         self.sample_rate_Hz = float(profile.sample_rate)
         self.dt = 1.0 / self.sample_rate_Hz
+        self._facts = profile.sensor_facts()
         self.params = world_params(profile, experiment, seed)
         self.world = PushingWorld(self.params, np.random.default_rng(world_seq))
         self.sensor = make_sensor(profile, np.random.default_rng(sensor_seq))
@@ -60,6 +75,21 @@ class FollowingSimulation:
         self._truth = truth
         if truth is not None:
             truth.declare(truth_channels(self._names))
+
+    @property
+    def facts(self) -> SensorFacts:
+        return self._facts
+
+    @property
+    def frame_rate_Hz(self) -> float | None:
+        return None if self.camera is None else self.camera.frame_rate_Hz
+
+    @property
+    def start_xy(self) -> tuple[float, float] | None:
+        return self.pusher_start
+
+    def identify(self) -> str:
+        return f"simulated cantilever following the stage (rig {self.name!r})"
 
     @property
     def pusher_start(self) -> tuple[float, float]:

@@ -49,7 +49,7 @@ from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
-from micropush.signals.context import SensorFacts
+from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 
 __all__ = [
     "SimulatedRig",
@@ -180,24 +180,8 @@ class SimForceSensor(_SimDevice):
     """The cantilever's force sensor, with its stated noise, bandwidth and stiffness."""
 
     @property
-    def sample_rate_Hz(self) -> float:
-        return self._rig.sample_rate_Hz
-
-    @property
-    def noise_rms_N(self) -> float:
-        return self._rig.sensor.noise_rms_N
-
-    @property
-    def bandwidth_Hz(self) -> float:
-        return self._rig.sensor.bandwidth_Hz
-
-    @property
-    def stiffness_N_per_m(self) -> float:
-        return float(self._rig.profile.pusher.stiffness)
-
-    @property
-    def drift_N_per_sqrt_s(self) -> float:
-        return float(self._rig.profile.sensor.offset_drift)
+    def facts(self) -> SensorFacts:
+        return self._rig.facts
 
 
 class SimCamera(_SimDevice):
@@ -262,7 +246,7 @@ class SimGuard(_SimDevice):
                 force_limit=force_limit_N,
                 fault_stall=fault_stall_s,
                 baseline=baseline,
-                sensor=SensorFacts.of(self._rig.force),
+                sensor=self._rig.facts,
             )
         )
 
@@ -299,6 +283,7 @@ class SimulatedRig(RigBase):
         self.name = profile.name
         self.sample_rate_Hz = float(profile.sample_rate)
         self.dt = 1.0 / self.sample_rate_Hz
+        self.facts = profile.sensor_facts()
         self.guard_site: str = profile.guard.site
         world_seq, sensor_seq, camera_seq, rotation_seq = np.random.SeedSequence(seed).spawn(4)
         self.params = world_params(profile, experiment, seed)
@@ -482,7 +467,7 @@ class SimulatedRig(RigBase):
         start = self.xy.setpoint
         duration = self.xy.move(target_xy, speed_m_per_s)
         if self._bank is not None:
-            stiffness = float(self.profile.pusher.stiffness)
+            stiffness = self.facts.stiffness_N_per_m
             speed = self.xy.speed_m_per_s
             self._bank.new_move(force_rate(start, target_xy, speed, stiffness), speed, max_force_N)
             self._stops = self._bank.stops(until or ())
@@ -542,5 +527,5 @@ class SimulatedRig(RigBase):
         )
 
 
-_EMPTY_BANK = DetectorBank([], 10_000.0, force_limit=1.0, fault_stall=1.0)
+_EMPTY_BANK = DetectorBank([], SAMPLE_RATE_HZ, force_limit=1.0, fault_stall=1.0)
 _NO_STOPS = np.zeros(2, dtype=np.int8)

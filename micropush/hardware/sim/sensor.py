@@ -50,6 +50,8 @@ import numpy.typing as npt
 from numba import njit
 from scipy import signal
 
+from micropush.spec.facts import SAMPLE_RATE_HZ
+
 __all__ = [
     "ForceSensor",
     "ForceSensorParams",
@@ -118,7 +120,7 @@ class ForceSensorParams:
     adc_range_V: float = 10.0
     offset_N: float = 0.3e-6
     offset_drift_N_per_sqrt_s: float = 0.01e-6
-    sample_rate_Hz: float = 10_000.0
+    sample_rate_Hz: float = SAMPLE_RATE_HZ
 
     def __post_init__(self) -> None:
         if not self.sensitivity_V_per_N > 0.0:

@@ -175,7 +175,7 @@ def test_read_returns_contiguous_blocks_of_the_recorded_positions_and_the_force(
     assert np.all(np.isfinite(force))
     assert abs(force.mean() - sensor.offset) < 0.05 * UM
     assert 0.7 * sensor.noise_rms < force.std() < 1.3 * sensor.noise_rms
-    assert rig.force.noise_rms_N == pytest.approx(0.05 * UM)
+    assert rig.force.facts.noise_rms_N == pytest.approx(0.05 * UM)
 
 
 def test_read_of_nothing_and_of_a_negative_count(rig: PiRig) -> None:
