@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 import importlib
 import pkgutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -20,6 +22,7 @@ LAYERS: tuple[str, ...] = (
     "version",
     "errors",
     "events",
+    "facts",
     "units",
     "resources",
     "mechanics",
@@ -196,3 +199,14 @@ def test_drivers_of_real_rigs_do_not_import_the_simulator(driver: str) -> None:
         if target.startswith("micropush.hardware.sim")
     ]
     assert not bad, "\n".join(bad)
+
+
+def test_the_heartbeat_process_imports_no_heavy_library() -> None:
+    # the realtime target's host beats from a process of its own, which must be up within
+    # the link's connect timeout on a busy machine: its imports stay light
+    code = (
+        "import sys, micropush.hardware.rt.heartbeat; "
+        "print(sorted(m for m in ('numba', 'pydantic', 'h5py', 'scipy') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -229,7 +229,7 @@ def _events(rig: RtTargetRig, moves: int) -> tuple[dict[int, float], list[int]]:
             tare = rig.read(100).force
             rig.guard.tare(float(np.mean(tare)), float(np.std(tare)))
             x, y = rig.stage.position()
-            status = rig.guard.move_until((x, y + 450e-6), speed, {"contact"})
+            status = rig.guard.move((x, y + 450e-6), speed, {"contact"})
             ys: list[np.ndarray] = []
             first = rig.samples
             while not status.done:

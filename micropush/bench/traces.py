@@ -41,8 +41,8 @@ from scipy.signal import lfilter
 
 from micropush.errors import ConfigError, Issue
 from micropush.events import SAFETY_EVENTS, SIGNAL_EVENTS
+from micropush.facts import SensorFacts
 from micropush.signals.replay import Mark, marks_from_records
-from micropush.spec.facts import SensorFacts
 from micropush.spec.machine import MAX_STATES
 
 __all__ = [

@@ -209,7 +209,7 @@ class TargetEmulator:
             warm.read(20)
             warm.guard.tare(float(self.profile.sensor.noise_rms), 1e-7)
             x, y = warm.stage.position()
-            warm.guard.move_until((x, y + 1e-6), 1e-4, {"contact"}, 5e-6)
+            warm.guard.move((x, y + 1e-6), 1e-4, {"contact"}, 5e-6)
             warm.read(20)
         self._halt.clear()
         threads = (
@@ -500,9 +500,7 @@ class TargetEmulator:
         if not self._configure():
             return GuardedMoveAck(msg.move_id, "fault", rig.samples)
         try:
-            status = rig.guard.move_until(
-                msg.target_xy_m, msg.speed_m_per_s, msg.until, msg.max_force_N
-            )
+            status = rig.guard.move(msg.target_xy_m, msg.speed_m_per_s, msg.until, msg.max_force_N)
         except SafetyViolation:
             return GuardedMoveAck(msg.move_id, "out_of_travel", rig.samples)
         except HardwareError:

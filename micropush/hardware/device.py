@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from micropush.spec.facts import SensorFacts
+from micropush.facts import SensorFacts
 
 __all__ = ["RigDevice", "StatedForceSensor"]
 
@@ -24,6 +24,10 @@ class RigDevice:
 
     def connect(self) -> None:
         """Nothing of its own to reach."""
+
+    def identify(self) -> str:
+        """The device of its rig, by name (a driver's device that knows more says it)."""
+        return f"{self._name} of rig {self._rig.name!r}"
 
 
 class StatedForceSensor(RigDevice):

@@ -22,9 +22,12 @@ Capabilities (:data:`CAPABILITIES`, the names a profile and an experiment use):
     :class:`RotationStage`: a rotation stage under the substrate that turns it, and the
     parts resting on it, about a fixed axis.
 ``device_guard``
-    :class:`DeviceGuard`: guarded moves that the rig's fast loop ends itself, a stated
-    number of samples after the event (a realtime target). Without it, the host guards:
-    it learns of an event at the end of the block it arrived in and commands the stop.
+    The rig's fast loop can end guarded moves itself, a stated number of samples after
+    the event (a realtime target): its :class:`Guard` may run on the device. Without it,
+    the guard runs on the host: it learns of an event at the end of the block it arrived
+    in and commands the stop.
+
+Every rig has a :class:`Guard`; where it runs is a fact the guard states (``site``).
 """
 
 # Names carry their SI unit (sample_rate_Hz), capitals included.
@@ -34,23 +37,24 @@ from __future__ import annotations
 import inspect
 from collections.abc import Collection, Mapping
 from types import TracebackType
-from typing import Any, Protocol, Self, runtime_checkable
+from typing import Any, Literal, Protocol, Self, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from micropush.errors import HardwareError
+from micropush.facts import SensorFacts
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.status import MoveStatus
-from micropush.spec.facts import SensorFacts
 
 __all__ = [
     "CAPABILITIES",
     "Camera",
     "Device",
-    "DeviceGuard",
     "ForceSensor",
     "ForceSource",
+    "Guard",
+    "GuardSite",
     "Rig",
     "RotationStage",
     "Stage",
@@ -64,7 +68,8 @@ CAPABILITIES: tuple[str, ...] = ("stage", "force", "camera", "rotation", "device
 
 @runtime_checkable
 class Device(Protocol):
-    """Any device of a rig: it has a name and connects when the rig opens."""
+    """Any device of a rig: it has a name, connects when the rig opens, and says who it
+    is."""
 
     @property
     def name(self) -> str:
@@ -73,6 +78,10 @@ class Device(Protocol):
 
     def connect(self) -> None:
         """Reach the device and check it answers; raises HardwareError otherwise."""
+        ...
+
+    def identify(self) -> str:
+        """Who the device is, in a few words (a controller's ``*IDN?``, say)."""
         ...
 
 
@@ -170,13 +179,31 @@ class RotationStage(Protocol):
         ...
 
 
+#: Where a guard runs: in the rig's fast loop, or on the host at the end of each block.
+GuardSite = Literal["device", "host"]
+
+
 @runtime_checkable
-class DeviceGuard(Protocol):
-    """Guarded moves ended by the rig's own fast loop."""
+class Guard(Protocol):
+    """Guarded moves: "move this way until one of these events, never above this force".
+
+    Every rig has one, and it states where it runs (``site``): on the ``device`` (the
+    rig's fast loop runs the detectors and stops the stage a stated latency after the
+    event's sample) or on the ``host`` (a detector bank over each block the rig read
+    stops the stage after the link's latency). Either way it watches every sample the rig
+    delivers (:meth:`watch`, called by the rig's ``read``): the force limit and the sensor
+    faults stop the stage at any time, between moves too.
+    """
+
+    @property
+    def site(self) -> GuardSite:
+        """``device`` or ``host``: where the guard runs."""
+        ...
 
     @property
     def latency_s(self) -> float:
-        """From the sample of an event to the stop command in the fast loop, s."""
+        """From an event to the stop command reaching the stage, s: from the event's
+        sample on the device, from the end of the block it arrived in on the host."""
         ...
 
     def configure(
@@ -188,7 +215,7 @@ class DeviceGuard(Protocol):
         baseline: Any,
     ) -> None:
         """Load the detector settings (specs by name), the force limit and the zero's
-        drift tracking into the fast loop."""
+        drift tracking."""
         ...
 
     def tare(self, offset_N: float, noise_N: float) -> None:
@@ -196,7 +223,7 @@ class DeviceGuard(Protocol):
         RMS noise the host measured over the tare, which the detectors' levels follow."""
         ...
 
-    def move_until(
+    def move(
         self,
         target_xy: tuple[float, float],
         speed_m_per_s: float,
@@ -206,8 +233,14 @@ class DeviceGuard(Protocol):
         """Move as :meth:`Stage.move` does, and stop on the first event named in
         ``until``, the force limit or a fault; the status then carries that event. The
         detectors' times follow the move's force rate (stiffness x speed along the
-        sensitive axis), which the rig knows. With ``max_force_N``, the zeroed force
-        reaching it is the move's ``pressed`` event."""
+        sensitive axis). With ``max_force_N``, the zeroed force reaching it is the move's
+        ``pressed`` event."""
+        ...
+
+    def watch(self, block: SampleBlock) -> SampleBlock:
+        """The block as the guard saw it: its events (in sample order, run-wide sample
+        numbers) and the force zero it used at each sample; the rig's ``read`` passes
+        every block through it."""
         ...
 
 
@@ -219,25 +252,21 @@ class Rig(Protocol):
     :class:`~micropush.errors.ConnectionFailed` naming each device that failed; ``close``
     stops motion and releases the devices, and may be called more than once. ``read(n)``
     returns the next ``n`` samples (waiting for them on hardware, stepping the world in
-    simulation); ``time`` is the time of the last sample read, s.
+    simulation), as its guard saw them; ``time`` is the time of the last sample read, s.
+    ``devices()`` names every device, each with an ``identify()`` (``micropush
+    check-profile`` lists them).
     """
 
     @property
     def name(self) -> str: ...
 
     @property
-    def kind(self) -> str: ...
-
-    @property
     def sample_rate_Hz(self) -> float: ...
 
     @property
-    def guard_site(self) -> str:
-        """``device`` or ``host``: where guarded moves stop."""
+    def capabilities(self) -> frozenset[str]:
+        """What the rig has (names of :data:`CAPABILITIES`)."""
         ...
-
-    @property
-    def capabilities(self) -> frozenset[str]: ...
 
     @property
     def stage(self) -> Stage: ...
@@ -246,10 +275,10 @@ class Rig(Protocol):
     def force(self) -> ForceSensor: ...
 
     @property
-    def camera(self) -> Camera | None: ...
+    def guard(self) -> Guard: ...
 
     @property
-    def guard(self) -> DeviceGuard | None: ...
+    def camera(self) -> Camera | None: ...
 
     @property
     def rotation(self) -> RotationStage | None: ...
@@ -261,6 +290,10 @@ class Rig(Protocol):
 
     @property
     def time(self) -> float: ...
+
+    def devices(self) -> Mapping[str, Device]:
+        """The rig's devices by name."""
+        ...
 
     def open(self) -> None: ...
 

@@ -24,6 +24,15 @@ from functools import cache
 from typing import Any
 
 from micropush.errors import HardwareError
+from micropush.hardware.protocols import (
+    Camera,
+    ForceSensor,
+    Guard,
+    Rig,
+    RotationStage,
+    Stage,
+    protocol_members,
+)
 
 __all__ = [
     "BUILTIN",
@@ -31,6 +40,7 @@ __all__ = [
     "Backend",
     "backend",
     "backends",
+    "check_rig",
     "kinds",
     "make_rig",
 ]
@@ -134,15 +144,61 @@ def backend(kind: str) -> Backend | None:
     return backends().get(kind)
 
 
-def make_rig(profile: Any, experiment: Any, seed: int, truth: Any = None) -> Any:
-    """The (not yet opened) rig for ``profile``; ``truth`` receives the simulator's truth.
+#: The device each capability names, with the protocol it must meet.
+_CAPABILITY_DEVICES: dict[str, tuple[str, type]] = {
+    "stage": ("stage", Stage),
+    "force": ("force", ForceSensor),
+    "camera": ("camera", Camera),
+    "rotation": ("rotation", RotationStage),
+}
+
+
+def check_rig(rig: object, kind: str) -> Rig:
+    """``rig`` as the :class:`~micropush.hardware.protocols.Rig` it claims to be: every
+    member of the protocol, a guard that meets
+    :class:`~micropush.hardware.protocols.Guard`, and a device meeting its protocol for
+    each capability the rig states.
 
     Raises:
-        HardwareError: the kind is unknown or its driver is not installed.
+        HardwareError: one line naming the kind and everything the rig lacks.
+    """
+    lacks: list[str] = []
+    members = sorted(protocol_members(Rig))
+    lacks += [m for m in members if not hasattr(rig, m)]
+    if not lacks:
+        checked: Rig = rig  # type: ignore[assignment]  # members checked just above
+        parts: list[tuple[str, object, type]] = [("guard", checked.guard, Guard)]
+        parts += [
+            (name, getattr(checked, name), proto)
+            for cap, (name, proto) in _CAPABILITY_DEVICES.items()
+            if cap in checked.capabilities
+        ]
+        for name, part, proto in parts:
+            if part is None:
+                lacks.append(f"{name} (None, though the rig states {name!r})")
+                continue
+            lacks += [
+                f"{name}.{m}" for m in sorted(protocol_members(proto)) if not hasattr(part, m)
+            ]
+    if lacks:
+        raise HardwareError(
+            f"the rig of profile kind {kind!r} ({type(rig).__module__}.{type(rig).__name__}) "
+            f"does not meet the Rig protocol: it lacks {', '.join(lacks)}"
+        )
+    return rig  # type: ignore[return-value]  # every member checked above
+
+
+def make_rig(profile: Any, experiment: Any, seed: int, truth: Any = None) -> Rig:
+    """The (not yet opened) rig for ``profile``, checked against the Rig protocol;
+    ``truth`` receives the simulator's truth.
+
+    Raises:
+        HardwareError: the kind is unknown, its driver is not installed, or what it built
+            does not meet the protocol (one line naming what it lacks).
     """
     entry = backend(profile.kind)
     if entry is None:
         raise HardwareError(
             f"profile {profile.name!r}: unknown kind {profile.kind!r} (kinds: {', '.join(kinds())})"
         )
-    return entry.rig_class()(profile, experiment, seed, truth=truth)
+    return check_rig(entry.rig_class()(profile, experiment, seed, truth=truth), profile.kind)

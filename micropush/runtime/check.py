@@ -58,13 +58,6 @@ class ProfileCheck:
         return out
 
 
-def _identity(device: Any) -> str:
-    identify = getattr(device, "identify", None)
-    if callable(identify):
-        return str(identify())
-    return type(device).__name__
-
-
 def check_profile(
     profile: Any, experiment: Any, *, seed: int = 0, read_s: float = 0.2
 ) -> ProfileCheck:
@@ -85,7 +78,7 @@ def check_profile(
         return report
     try:
         for name, device in rig.devices().items():
-            report.devices.append(DeviceCheck(name, True, _identity(device)))
+            report.devices.append(DeviceCheck(name, True, device.identify()))
         n = max(1, round(read_s * rig.sample_rate_Hz))
         blk = rig.read(n)
         force = np.asarray(blk.force, dtype=float)
@@ -120,8 +113,7 @@ def check_profile(
                     f"the camera gave {len(blk.frames)} frames in {read_s:g} s "
                     f"(expected about {expected:.0f})"
                 )
-        if rig.guard is not None:
-            r["guard_latency_ms"] = f"{1e3 * rig.guard.latency_s:.4g}"
+        r["guard"] = f"on the {rig.guard.site}, {1e3 * rig.guard.latency_s:.4g} ms"
     except MicropushError as e:
         report.problems.append(str(e))
     finally:

@@ -3,19 +3,13 @@
 States only *describe* actions; this executor carries them out through a registry of
 action handlers (``tare``, ``wait``, ``move_to``, ``approach``, ``move``), each built on
 one primitive, the guarded move: move along a line at a speed until one of a set of
-events, the end of the move, the force limit or a fault. Where the guard runs is the
-rig's (its profile's ``guard.site``):
+events, the end of the move, the force limit or a fault. The rig's guard carries it out
+(:class:`~micropush.hardware.protocols.Guard`), wherever it runs: in the rig's fast
+loop, or on the host over each block the rig reads; the move's status carries the event
+that ended it, and every block the rig delivers carries the events its guard found.
 
-``device``
-    The rig's fast loop runs the detectors and stops the stage itself a stated number of
-    samples after the event; the move's status carries the event.
-``host``
-    The executor runs the detectors over each block it reads and commands the stop when
-    it finds the event, at the end of that block; the stop reaches the stage after the
-    link latency.
-
-Either way the rig only ever runs forward, and every guarded move records the event's
-sample and the sample on which motion stopped. The state machine (``transitions``) reacts
+The rig only ever runs forward, and every guarded move records the event's sample and
+the sample on which motion stopped. The state machine (``transitions``) reacts
 to the outcome events only; its transitions are recorded.
 """
 
@@ -34,7 +28,6 @@ from micropush.errors import (
     HardwareError,
     MicropushError,
     RecordError,
-    RunError,
     SafetyViolation,
 )
 from micropush.events import SAFETY_EVENTS, Event
@@ -55,8 +48,7 @@ from micropush.mechanics.geometry import (
 )
 from micropush.runtime.interrupt import StopRequest
 from micropush.runtime.safety import Limits, Supervisor
-from micropush.signals.bank import DetectorBank, force_rate
-from micropush.signals.build import guard_bank
+from micropush.signals.bank import force_rate
 from micropush.spec.expressions import (
     EdgeView,
     EventView,
@@ -212,27 +204,13 @@ class Executor:
         self.resolve_macro = resolve_macro
         self.on_block = on_block
         self.pacer = pacer
-        self.on_device = rig.guard_site == "device"
-        self.bank: DetectorBank | None = None
-        fs = rig.sample_rate_Hz
-        if self.on_device:
-            if rig.guard is None:
-                raise RunError(f"rig {rig.name!r} guards on the device but has no device guard")
-            rig.guard.configure(
-                detectors,
-                force_limit_N=limits.force,
-                fault_stall_s=policy.fault_stall,
-                baseline=baseline,
-            )
-        else:
-            self.bank = guard_bank(
-                detectors,
-                fs,
-                force_limit=limits.force,
-                fault_stall=policy.fault_stall,
-                baseline=baseline,
-                sensor=rig.force.facts,
-            )
+        self.guard = rig.guard
+        self.guard.configure(
+            detectors,
+            force_limit_N=limits.force,
+            fault_stall_s=policy.fault_stall,
+            baseline=baseline,
+        )
         self.tare_offset = 0.0
         self._tared = False
         self._max_raw = 0.0
@@ -465,11 +443,7 @@ class Executor:
         samples = np.concatenate(forces)
         self.tare_offset = float(np.mean(samples))
         noise = robust_rms(samples)
-        if self.bank is not None:
-            self.bank.tare(self.tare_offset, noise)
-        else:
-            assert self.rig.guard is not None
-            self.rig.guard.tare(self.tare_offset, noise)
+        self.guard.tare(self.tare_offset, noise)
         self._tared = True
         end = self.rig.samples - 1
         self._event(Event("tare", self.rig.time, "runtime", self.tare_offset, end), noise=noise)
@@ -656,13 +630,7 @@ class Executor:
         stop_on = set(until) | set(SAFETY_EVENTS)
         start = self.rig.stage.position()
         rate = force_rate(start, target, speed, self.rig.force.facts.stiffness_N_per_m)
-        if self.on_device:
-            assert self.rig.guard is not None
-            status = self.rig.guard.move_until(target, speed, until, max_force)
-        else:
-            assert self.bank is not None
-            self.bank.new_move(rate, speed, max_force)
-            status = self.rig.stage.move(target, speed)
+        status = self.guard.move(target, speed, until, max_force)
         self._event(
             Event(
                 "move", self.rig.time, "runtime", rate, status.start_sample, ",".join(sorted(until))
@@ -698,13 +666,9 @@ class Executor:
                 if hits and found is None:
                     found = hits[0]
                     at_event = blk.stage[found.sample - blk.first_sample]
-                    if not self.on_device:
-                        self.rig.stage.stop()
                 if safety is None:
-                    # watched on every sample, whether it falls in the move or after it
+                    # the guard watches every sample, in the move or after it
                     safety = next((e for e in events if e.type in SAFETY_EVENTS), None)
-                    if safety is not None and not self.on_device:
-                        self.rig.stage.stop()
         finally:
             self._in_move = False
         travel = float(np.hypot(*(final - at_event)))
@@ -739,7 +703,7 @@ class Executor:
                 Event("timeout", self.rig.time, "stage", status.deadline_s, status.stop_sample or 0)
             )
             return Outcome("timeout")
-        event = status.event if self.on_device else found
+        event = status.event
         if event is None or (event.type not in until and event.type not in SAFETY_EVENTS):
             return Outcome("done")
         stop = status.stop_sample if status.stop_sample is not None else self.rig.samples - 1
@@ -775,21 +739,16 @@ class Executor:
 
     # ---------------------------------------------------------------- reading
     def _read(self, n: int) -> tuple[SampleBlock, list[Event]]:
-        """Read ``n`` samples, find their events (the rig's, or the host's detectors'),
-        record them, and abort on a safety event when no move waits for it."""
+        """Read ``n`` samples as the rig's guard saw them (its events, the zero it used),
+        record them, and abort on a safety event when no move waits for it (the guard has
+        stopped the stage)."""
         blk = self.rig.read(n)
-        if self.bank is not None:
-            rows, zero = self.bank.scan(blk.t, blk.force)
-            events = [self.bank.event(r, blk.t, blk.first_sample) for r in rows]
-        else:
-            events = list(blk.events)
-            zero = blk.zero if blk.zero is not None else np.zeros(len(blk))
+        events = list(blk.events)
+        zero = blk.zero if blk.zero is not None else np.zeros(len(blk))
         self._record(blk, zero)
         if not self._in_move:
             for e in events:
                 if e.type in SAFETY_EVENTS:
-                    if not self.on_device:
-                        self.rig.stage.stop()
                     self._abort_on(e)
             if self._stop_requested():
                 self._interrupt()

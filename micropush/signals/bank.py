@@ -24,6 +24,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from micropush.events import SAFETY_EVENTS, Event
+from micropush.facts import SensorFacts
 from micropush.signals.baseline import BaselineTracker, baseline_step
 from micropush.signals.context import Context
 from micropush.signals.detectors import (
@@ -46,7 +47,6 @@ from micropush.signals.detectors import (
     _ratio_run,
     _threshold_run,
 )
-from micropush.spec.facts import SensorFacts
 
 __all__ = [
     "ENDS_MOVE",

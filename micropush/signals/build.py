@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from micropush.facts import SensorFacts
 from micropush.signals.bank import DetectorBank
 from micropush.signals.baseline import BaselineTracker
 from micropush.signals.detectors import KINDS, Detector, ThresholdDetector
-from micropush.spec.facts import SensorFacts
 
 __all__ = ["baseline_tracker", "build_detectors", "detector_from_spec", "guard_bank"]
 

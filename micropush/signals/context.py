@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from micropush.spec.facts import SensorFacts
+from micropush.facts import SensorFacts
 
 __all__ = ["Context", "ema_alpha", "ema_noise_gain"]
 

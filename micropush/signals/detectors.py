@@ -48,9 +48,9 @@ from numpy.typing import ArrayLike
 
 from micropush.errors import ConfigError, Issue
 from micropush.events import Event
+from micropush.facts import SAMPLE_RATE_HZ
 from micropush.signals.context import Context, ema_alpha
 from micropush.spec.detectors import DETECTOR_SPECS
-from micropush.spec.facts import SAMPLE_RATE_HZ
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).
 LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)

@@ -40,7 +40,6 @@ from micropush.spec.experiment import (
     WorkpieceSpec,
 )
 from micropush.spec.expressions import ExpressionError, check_expression, evaluate
-from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.spec.geometry import Pose, RectangleSpec, RegularSpec, ShapeSpec
 from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.machine import ExitSpec, MachineSpec, StateSpec
@@ -79,7 +78,6 @@ from micropush.spec.source import SourceSpec, source_kind, source_kinds
 __all__ = [
     "DETECTOR_SPECS",
     "EVENTS",
-    "SAMPLE_RATE_HZ",
     "ActionSpec",
     "ApproachAction",
     "BaselineSpec",
@@ -124,7 +122,6 @@ __all__ = [
     "RunSpec",
     "RunUseSpec",
     "SceneSpec",
-    "SensorFacts",
     "SensorSpec",
     "SetAction",
     "SettingsSpec",

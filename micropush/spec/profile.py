@@ -26,9 +26,9 @@ from pydantic import (
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from micropush.errors import ConfigError, Issue
+from micropush.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.spec.base import SpecModel
 from micropush.spec.detectors import DetectorSpec, default_detectors
-from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.spec.limits import LimitsSpec
 from micropush.spec.quantities import NonNegativeLength, Point2, PositiveLength, Range
 from micropush.spec.source import SourceSpec, source_kind, source_kinds

@@ -25,8 +25,8 @@ from functools import cache
 from typing import Any, Self
 
 from micropush.errors import ConfigError, Issue
+from micropush.facts import SensorFacts
 from micropush.spec.base import SpecModel
-from micropush.spec.facts import SensorFacts
 
 __all__ = [
     "BUILTIN_SOURCES",

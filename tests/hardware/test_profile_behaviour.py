@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from micropush.hardware import Rig, check_supports, make_rig
+from micropush.hardware import Device, Guard, Rig, check_supports, make_rig
 from micropush.hardware.registry import backend
 from micropush.loader import load_experiment, resolve_profile
 from micropush.resources import builtin_names
@@ -90,10 +90,13 @@ def run_until_done(rig: Any, status: Any, limit_s: float = 2.0) -> None:
 
 def test_rig_meets_the_protocol(rig: Any) -> None:
     check_supports(rig, Rig)
+    check_supports(rig.guard, Guard)
     assert {"stage", "force"} <= rig.capabilities
-    assert rig.guard_site in ("device", "host")
-    if rig.guard_site == "device":
-        assert "device_guard" in rig.capabilities and rig.guard is not None
+    assert rig.guard.site == resolve_profile(rig.name).guard.site
+    assert (rig.guard.site == "device") == ("device_guard" in rig.capabilities)
+    for device in rig.devices().values():
+        check_supports(device, Device)
+        assert device.identify()
 
 
 def test_move_reaches_target_at_speed(rig: Any) -> None:
@@ -140,25 +143,21 @@ def test_blocks_are_time_stamped_and_finite(rig: Any) -> None:
 
 def test_a_guarded_move_ends_on_its_event(rig: Any) -> None:
     profile = resolve_profile(rig.name)
-    if rig.guard_site != "device":
-        # host guards: the runtime's detectors end the move (tests/runtime, tests/hardware/pi)
-        assert rig.guard is None and "device_guard" not in rig.capabilities
-        return
     rig.guard.configure(
         profile.detectors, force_limit_N=20e-6, fault_stall_s=0.01, baseline=profile.baseline
     )
     tare = rig.read(200).force
     rig.guard.tare(float(np.mean(tare)), float(np.std(tare)))
     x, y = rig.stage.position()
-    status = rig.guard.move_until((x, y + 400e-6), 0.2e-3, {"contact"})
+    status = rig.guard.move((x, y + 400e-6), 0.2e-3, {"contact"})
     run_until_done(rig, status, limit_s=3.0)
     assert status.outcome == "stopped" and status.event is not None
     assert status.event.type == "contact"
-    assert (
-        0
-        <= status.stop_sample - status.event.sample
-        <= round(
+    assert status.stop_sample >= status.event.sample
+    if rig.guard.site == "device":
+        # within the guard's latency and the stage's deceleration; a host guard stops
+        # at the end of the block the event arrived in, as late as the host reads it
+        assert status.stop_sample - status.event.sample <= round(
             (profile.guard.latency + 0.2e-3 / _stage_acceleration(profile) + 1e-4)
             * rig.sample_rate_Hz
         )
-    )

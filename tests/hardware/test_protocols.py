@@ -11,8 +11,8 @@ from micropush.hardware.protocols import (
     CAPABILITIES,
     Camera,
     Device,
-    DeviceGuard,
     ForceSensor,
+    Guard,
     Rig,
     RotationStage,
     Stage,
@@ -45,23 +45,26 @@ def test_members() -> None:
     assert protocol_members(Stage) == {"move", "stop", "position"}
     assert protocol_members(ForceSensor) == {"facts"}
     assert protocol_members(Camera) == {"frame_rate_Hz"}
-    assert protocol_members(DeviceGuard) == {"latency_s", "configure", "tare", "move_until"}
-    assert protocol_members(Device) == {"name", "connect"}
+    assert protocol_members(Guard) == {"site", "latency_s", "configure", "tare", "move", "watch"}
+    assert protocol_members(Device) == {"name", "connect", "identify"}
     assert protocol_members(RotationStage) == {"axis_xy", "angle", "rotate"}
-    assert {
+    # exactly what the runtime and check-profile use
+    assert protocol_members(Rig) == {
+        "name",
+        "sample_rate_Hz",
+        "capabilities",
+        "stage",
+        "force",
+        "guard",
+        "camera",
+        "rotation",
+        "samples",
+        "time",
+        "devices",
         "open",
         "close",
         "read",
-        "stage",
-        "force",
-        "camera",
-        "guard",
-        "rotation",
-        "capabilities",
-        "guard_site",
-        "samples",
-        "time",
-    } <= protocol_members(Rig)
+    }
     assert CAPABILITIES == ("stage", "force", "camera", "rotation", "device_guard")
     with pytest.raises(TypeError):
         protocol_members(int)
@@ -75,7 +78,7 @@ def test_the_simulated_rig_and_its_devices_support_their_protocols() -> None:
         (rig.stage, Stage),
         (rig.force, ForceSensor),
         (rig.camera, Camera),
-        (rig.guard, DeviceGuard),
+        (rig.guard, Guard),
     ]:
         check_supports(obj, proto)
         assert isinstance(obj, proto)

@@ -10,6 +10,7 @@ import pytest
 
 from micropush.errors import ConnectionFailed, HardwareError
 from micropush.hardware.rig import RigBase
+from micropush.spec.profile import SimulatedProfileSpec
 
 
 class Device:
@@ -27,11 +28,10 @@ class Device:
 
 
 class Rig(RigBase):
-    name = "bench"
     connect_timeout_s = 0.2
 
     def __init__(self, devices: dict[str, Any]) -> None:
-        super().__init__()
+        super().__init__(SimulatedProfileSpec(name="bench", kind="simulated"))
         self._devices = devices
         self.halted = 0
         self.released = 0

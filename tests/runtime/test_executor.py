@@ -301,8 +301,8 @@ def test_a_threshold_detector_is_built_from_its_spec(setup: tuple[Any, Any]) -> 
     spec = setup[0].detectors["contact"]
     assert isinstance(spec, ThresholdDetectorSpec)
     ex, _, _, _ = make_executor(setup, "host")
-    assert ex.bank is not None
-    det = ex.bank.detectors[0]
+    assert ex.guard.site == "host" and ex.guard.bank is not None
+    det = ex.guard.bank.detectors[0]
     assert (det.name, det.event, det.threshold) == ("contact", "contact", spec.threshold)
 
 

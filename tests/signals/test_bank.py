@@ -114,7 +114,7 @@ def test_faults_and_stop_mask() -> None:
 
 def stated_bank() -> DetectorBank:
     """The default detectors on a sensor stated at 0.05 uN of noise (2 kHz, 8 N/m)."""
-    from micropush.spec.facts import SensorFacts
+    from micropush.facts import SensorFacts
 
     return DetectorBank(
         list(build_detectors(default_detectors(), RATE_HZ).values()),

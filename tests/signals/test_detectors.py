@@ -23,6 +23,7 @@ import pytest
 
 from micropush.errors import ConfigError
 from micropush.events import Event
+from micropush.facts import SensorFacts
 from micropush.signals.context import Context
 from micropush.signals.detectors import (
     BreakAwayDetector,
@@ -38,7 +39,6 @@ from micropush.spec.detectors import (
     EnvelopeDetectorSpec,
     LevelDetectorSpec,
 )
-from micropush.spec.facts import SensorFacts
 
 from .streaming import stream
 

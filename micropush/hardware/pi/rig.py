@@ -38,6 +38,8 @@ import numpy as np
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.block import SampleBlock
 from micropush.hardware.device import RigDevice, StatedForceSensor
+from micropush.hardware.guard import HostGuard
+from micropush.hardware.moves import MoveEnd
 from micropush.hardware.pi.gcs import GcsClient
 from micropush.hardware.pi.pipython_link import open_pipython_device
 from micropush.hardware.rig import RigBase
@@ -69,7 +71,7 @@ class _Stage(_Device):
         return self._rig.start_move(target_xy, speed_m_per_s)
 
     def stop(self) -> None:
-        self._rig.command_stop()
+        self._rig.stop_move("host_request")
 
     def position(self) -> tuple[float, float]:
         return self._rig.position
@@ -99,12 +101,7 @@ class PiRig(RigBase):
     kind = "pi"
 
     def __init__(self, profile: Any, experiment: Any, seed: int, truth: Any = None) -> None:
-        super().__init__()
-        self.profile = profile
-        self.name = profile.name
-        self.sample_rate_Hz = float(profile.sample_rate)
-        self.dt = 1.0 / self.sample_rate_Hz
-        self.guard_site: str = "host"
+        super().__init__(profile)
         self.connect_timeout_s = max(10.0, 4 * float(profile.controller.timeout))
         self.identity = "not connected"
         self.source = make_source(
@@ -118,32 +115,20 @@ class PiRig(RigBase):
         self._axes = (profile.axes.x, profile.axes.y)
         self._client: GcsClient | None = None
         self._lock = threading.Lock()
-        self._read = 0
         start = self.source.start_xy
         self._position = start if start is not None else (math.nan, math.nan)
         self._travel: dict[str, tuple[float, float]] = {}
-        self._status: MoveStatus | None = None
-        self._end: tuple[str, int] | None = None
+        self._on_target: int | None = None
         self._inside_since: int | None = None
         self.stage = _Stage(self, "stage")
         self.force = StatedForceSensor(self, "force", self.source.facts, self.source.identify())
         self.camera = _Camera(self, "camera") if self.source.frame_rate_Hz is not None else None
-        self.guard = None
+        self.guard = HostGuard(
+            self.stage, self.moves, self.source.facts, float(profile.guard.link_latency)
+        )
         self.rotation = None
 
     # ------------------------------------------------------------------ the Rig protocol
-
-    @property
-    def capabilities(self) -> frozenset[str]:
-        return frozenset(self.profile.capabilities())
-
-    @property
-    def samples(self) -> int:
-        return self._read
-
-    @property
-    def time(self) -> float:
-        return self._read * self.dt
 
     @property
     def position(self) -> tuple[float, float]:
@@ -151,7 +136,7 @@ class PiRig(RigBase):
         return self._position
 
     def devices(self) -> dict[str, Any]:
-        found: dict[str, Any] = {"stage": self.stage, "force": self.force}
+        found: dict[str, Any] = {"stage": self.stage, "force": self.force, "guard": self.guard}
         if self.camera is not None:
             found["camera"] = self.camera
         return found
@@ -173,13 +158,11 @@ class PiRig(RigBase):
         if client is not None:
             client.close()
 
-    def read(self, n: int) -> SampleBlock:
+    def read_samples(self, first_sample: int, n: int) -> SampleBlock:
         """The next ``n`` recorded samples with the force source's readings; waits for
         the controller to record them."""
-        if n < 0:
-            raise ValueError(f"n must be >= 0, got {n}")
         client = self._require()
-        s0 = self._read
+        s0 = first_sample
         wait_until = time.monotonic() + n * self.dt + 4 * float(self.profile.controller.timeout)
         while client.recorded_count(1) < s0 + n:
             if time.monotonic() > wait_until:
@@ -193,11 +176,10 @@ class PiRig(RigBase):
             raise HardwareError(f"PI controller: asked for {n} recorded points, got {xy.shape[0]}")
         force, frames = self.source.step(s0, xy)
         self._track_arrival(s0, xy)
-        self._read = s0 + n
         if n:
             self._position = (float(xy[-1, 0]), float(xy[-1, 1]))
-        self._update_move(client)
-        t = (s0 + np.arange(1, n + 1)) * self.dt
+        self._arrival(client)
+        t = self.times(s0, n)
         return SampleBlock(first_sample=s0, t=t, force=force, stage=xy, frames=frames)
 
     # ------------------------------------------------------------------ the controller
@@ -304,16 +286,9 @@ class PiRig(RigBase):
         start = client.recorded_count(1)
         client.move(dict(zip(self._axes, target, strict=True)))
         planned = distance / speed_m_per_s + self._settling(speed_m_per_s)
-        policy = self.profile.runtime
-        deadline = (
-            start * self.dt + policy.move_timeout_factor * planned + policy.move_timeout_margin
-        )
-        if self._status is not None and not self._status.done:
-            self._status.finish("stopped", max(self._read - 1, 0))
-        self._status = MoveStatus(target, speed_m_per_s, start, deadline, planned)
-        self._end = None
+        self._on_target = None
         self._inside_since = None
-        return self._status
+        return self.moves.begin(target, speed_m_per_s, start, planned)
 
     def _settling(self, speed_m_per_s: float) -> float:
         """How long after the setpoint arrives the axes take to come within the on-target
@@ -324,17 +299,23 @@ class PiRig(RigBase):
         window = float(self.profile.axes.on_target_window)
         return tau * math.log(lag / window) if lag > window else 0.0
 
-    def command_stop(self) -> None:
-        """Stop both axes now (``STP``); the move's status says ``stopped``."""
+    def stop_move(self, reason: str) -> None:
+        """Stop both axes now: ``STP``, or ``HLT`` when the move outlived its deadline; the
+        move ends on the sample the controller has recorded by then."""
         client = self._require()
-        client.stop()
-        if self._status is not None and not self._status.done and self._end is None:
-            self._end = ("stopped", client.recorded_count(1) - 1)
+        if reason == "timeout":
+            client.halt(list(self._axes))
+        else:
+            client.stop()
+        status = self.moves.current
+        if self.moves.running and self.moves.pending_end() is None and status is not None:
+            sample = max(client.recorded_count(1) - 1, status.start_sample)
+            self.moves.ended(MoveEnd("stopped", sample))
 
     def _track_arrival(self, s0: int, xy: np.ndarray) -> None:
         """Follow the first sample from which the recorded position has stayed within
         the on-target window of the move's target (None while it is outside)."""
-        status = self._status
+        status = self.moves.current
         if status is None or status.done or not len(xy):
             return
         window = float(self.profile.axes.on_target_window)
@@ -351,23 +332,23 @@ class PiRig(RigBase):
         elif self._inside_since is None:
             self._inside_since = int(samples[0])
 
-    def _update_move(self, client: GcsClient) -> None:
-        status = self._status
-        if status is None or status.done:
+    def _arrival(self, client: GcsClient) -> None:
+        """Whether the running move has arrived: both axes on target (``ONT?``, asked
+        once per read) by the sample the controller has recorded then at the latest; the
+        recorded data tells when (the first sample from which the stage stayed within the
+        on-target window), as far as it has been read."""
+        status = self.moves.current
+        if not self.moves.running or status is None:
             return
-        if self._end is None:
-            if all(client.on_target(list(self._axes)).values()):
-                # on target by the sample recorded now at the latest; the data tells when
-                self._end = ("arrived", client.recorded_count(1) - 1)
-            elif self.time > status.deadline_s:
-                client.halt(list(self._axes))
-                self._end = ("timeout", client.recorded_count(1) - 1)
-        if self._end is None:
+        if (
+            self._on_target is None
+            and self.moves.pending_end() is None
+            and all(client.on_target(list(self._axes)).values())
+        ):
+            self._on_target = client.recorded_count(1) - 1
+        if self._on_target is None:
             return
-        outcome, sample = self._end
-        if outcome == "arrived" and self._inside_since is not None:
+        sample = self._on_target
+        if self._inside_since is not None:
             sample = min(sample, self._inside_since)
-        elif sample >= self._read:
-            return  # not read that far yet
-        if sample < self._read:
-            status.finish(outcome, max(sample, status.start_sample))  # type: ignore[arg-type]
+        self.moves.ended(MoveEnd("arrived", max(sample, status.start_sample)))

@@ -1,6 +1,6 @@
 """The fast loop's settings as ``ParamSet`` frames, and back.
 
-:meth:`DeviceGuard.configure <micropush.hardware.protocols.DeviceGuard.configure>` hands
+:meth:`Guard.configure <micropush.hardware.protocols.Guard.configure>` hands
 the target its detectors, the force limit, the fault stall time and the zero's drift
 tracking. On the bus they travel as one ``ParamSet`` per number (float32, SI units): slot 0
 carries the rig-wide ones (``force_limit``, ``fault_stall``, ``baseline_*``), slots 1 to 16

@@ -31,7 +31,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Collection, Mapping
-from typing import Any
+from typing import Any, Literal
 
 import can
 import numpy as np
@@ -40,6 +40,7 @@ from micropush.errors import HardwareError, SafetyViolation
 from micropush.events import Event
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.device import RigDevice, StatedForceSensor
+from micropush.hardware.moves import MoveEnd
 from micropush.hardware.rig import RigBase
 from micropush.hardware.rt.heartbeat import HeartbeatProcess, start_beating
 from micropush.hardware.rt.messages import (
@@ -166,7 +167,7 @@ class _Stage(_Device):
         return self._rig.start_move(target_xy, speed_m_per_s, (), None)
 
     def stop(self) -> None:
-        self._rig.send(Stop("host_request"))
+        self._rig.stop_move("host_request")
 
     def position(self) -> tuple[float, float]:
         return self._rig.position
@@ -181,6 +182,8 @@ class _Camera(_Device):
 
 
 class _Guard(_Device):
+    site: Literal["device"] = "device"
+
     @property
     def latency_s(self) -> float:
         return float(self._rig.profile.guard.latency)
@@ -198,7 +201,7 @@ class _Guard(_Device):
     def tare(self, offset_N: float, noise_N: float) -> None:
         self._rig.tare(offset_N, noise_N)
 
-    def move_until(
+    def move(
         self,
         target_xy: tuple[float, float],
         speed_m_per_s: float,
@@ -207,15 +210,9 @@ class _Guard(_Device):
     ) -> MoveStatus:
         return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
 
-
-class _Move:
-    """A move the host started: its status, and how the target ended it."""
-
-    def __init__(self, move_id: int, status: MoveStatus) -> None:
-        self.move_id = move_id
-        self.status = status
-        self.end: Status | None = None
-        self.timed_out = False
+    def watch(self, block: SampleBlock) -> SampleBlock:
+        """The target's fast loop found the block's events and used its zero already."""
+        return block
 
 
 class RtTargetRig(RigBase):
@@ -231,12 +228,7 @@ class RtTargetRig(RigBase):
     kind = "rt"
 
     def __init__(self, profile: Any, experiment: Any, seed: int, truth: Any = None) -> None:
-        super().__init__()
-        self.profile = profile
-        self.name = profile.name
-        self.sample_rate_Hz = float(profile.sample_rate)
-        self.dt = 1.0 / self.sample_rate_Hz
-        self.guard_site: str = "device"
+        super().__init__(profile)
         self.connect_timeout_s = float(profile.connect_timeout)
         self.last_heartbeat: TargetHeartbeat | None = None
         self.lost_samples = 0
@@ -246,7 +238,7 @@ class RtTargetRig(RigBase):
         self._halt = threading.Event()
         self._threads: list[threading.Thread] = []
         self._unwrap = CounterUnwrapper()
-        self._samples: deque[tuple[int, float, float, float, float]] = deque()
+        self._telemetry: deque[tuple[int, float, float, float, float]] = deque()
         self._frames: deque[tuple[int, VisionPose]] = deque()
         self._events: deque[EventReport] = deque()
         self._acks: dict[tuple[str, Any], Any] = {}
@@ -259,10 +251,10 @@ class RtTargetRig(RigBase):
         self._watching = False
         self._switch: float | None = None
         self._beater: HeartbeatProcess | None = None
-        self._read = 0
         self._position = (math.nan, math.nan)
         self._zero: list[tuple[int, float]] = [(0, 0.0)]
-        self._move: _Move | None = None
+        self._move_id = 0
+        self._move_end: Status | None = None
         self._next_id = 0
         self._names: dict[str, str] = {}
         self._last_event: dict[str, Event] = {}
@@ -282,43 +274,31 @@ class RtTargetRig(RigBase):
     # ------------------------------------------------------------------ the Rig protocol
 
     @property
-    def capabilities(self) -> frozenset[str]:
-        return frozenset(self.profile.capabilities())
-
-    @property
     def heartbeat_process(self) -> HeartbeatProcess | None:
         """The process beating for the host while the link is open (None on an
         in-process bus, where a thread of the host beats)."""
         return self._beater
 
     @property
-    def samples(self) -> int:
-        return self._read
-
-    @property
-    def time(self) -> float:
-        return self._read * self.dt
-
-    @property
     def position(self) -> tuple[float, float]:
         """The stage position of the last sample read (before the first read: of the
         first sample the target sent), m."""
-        if self._read == 0:
+        if self.samples == 0:
             with self._lock:
-                if self._samples:
-                    first = self._samples[0]
+                if self._telemetry:
+                    first = self._telemetry[0]
                     return (first[2], first[3])
             deadline = time.monotonic() + self.connect_timeout_s
             with self._lock:
-                while not self._samples and time.monotonic() < deadline:
+                while not self._telemetry and time.monotonic() < deadline:
                     self._raise_if_broken()
                     self._lock.wait(0.05)
-                if self._samples:
-                    return (self._samples[0][2], self._samples[0][3])
+                if self._telemetry:
+                    return (self._telemetry[0][2], self._telemetry[0][3])
         return self._position
 
     def devices(self) -> dict[str, Any]:
-        return {"target": self._link}
+        return {"target": self._link, "guard": self.guard}
 
     def halt(self) -> None:
         if self._bus is not None:
@@ -349,15 +329,13 @@ class RtTargetRig(RigBase):
         if bus is not None:
             bus.shutdown()
 
-    def read(self, n: int) -> SampleBlock:
+    def read_samples(self, first_sample: int, n: int) -> SampleBlock:
         """The next ``n`` samples, waiting for them (at most the connect timeout longer
         than they take); raises :class:`HardwareError` when the link is lost, samples
         went missing, or the target faulted."""
-        if n < 0:
-            raise ValueError(f"n must be >= 0, got {n}")
         deadline = time.monotonic() + n * self.dt + self.connect_timeout_s
         with self._lock:
-            while len(self._samples) < n:
+            while len(self._telemetry) < n:
                 self._raise_if_broken()
                 left = deadline - time.monotonic()
                 if left <= 0:
@@ -366,12 +344,11 @@ class RtTargetRig(RigBase):
                         f"{n * self.dt + self.connect_timeout_s:.3g} s"
                     )
                 self._lock.wait(min(left, 0.05))
-            rows = [self._samples.popleft() for _ in range(n)]
-            s0 = self._read
+            rows = [self._telemetry.popleft() for _ in range(n)]
+            s0 = first_sample
             end = s0 + n
             events = self._take_events(end)
             frames = self._take_frames(end)
-            self._read = end
         arr = np.array(rows, dtype=float).reshape(n, 5)
         if n and int(arr[0, 0]) != s0:
             self.lost_samples += int(arr[0, 0]) - s0
@@ -389,7 +366,7 @@ class RtTargetRig(RigBase):
             safety = self._take_safety(s0, end, arr)
         if safety:
             events = tuple(sorted((*events, *safety), key=lambda e: e.sample))
-        self._update_move(end)
+        self._report_end()
         return SampleBlock(
             first_sample=s0,
             t=t,
@@ -470,7 +447,7 @@ class RtTargetRig(RigBase):
                     f"realtime target refused setting {name} = {value:g}: {ack.result}"
                 )
         with self._lock:
-            self._samples.clear()
+            self._telemetry.clear()
             self._unwrap = CounterUnwrapper()
             self._watching = False
             self.last_heartbeat = None
@@ -551,20 +528,9 @@ class RtTargetRig(RigBase):
         distance = math.hypot(target_xy[0] - x0, target_xy[1] - y0) if math.isfinite(x0) else 0.0
         # the target's plan (its acceleration) when it gives one, else distance / speed
         planned = max(ack.planned_s, distance / speed_m_per_s)
-        policy = self.profile.runtime
-        start_t = ack.start_sample * self.dt
-        deadline = start_t + policy.move_timeout_factor * planned + policy.move_timeout_margin
-        status = MoveStatus(
-            (float(target_xy[0]), float(target_xy[1])),
-            speed_m_per_s,
-            ack.start_sample,
-            deadline,
-            planned,
-        )
-        previous = self._move
-        if previous is not None and not previous.status.done:
-            previous.status.finish("stopped", max(ack.start_sample - 1, 0))
-        self._move = _Move(move_id, status)
+        status = self.moves.begin(target_xy, speed_m_per_s, ack.start_sample, planned)
+        self._move_id = move_id
+        self._move_end = None
         return status
 
     # ------------------------------------------------------------------ threads
@@ -621,7 +587,7 @@ class RtTargetRig(RigBase):
                 case TelemetrySample():
                     sample = self._unwrap.unwrap(msg.counter)
                     x, y = msg.stage_xy_m
-                    self._samples.append((sample, msg.force_N, x, y, msg.zero_drift_N))
+                    self._telemetry.append((sample, msg.force_N, x, y, msg.zero_drift_N))
                 case VisionPose():
                     self._frames.append((self._unwrap.last or 0, msg))
                 case EventReport():
@@ -636,9 +602,8 @@ class RtTargetRig(RigBase):
                 case GuardedMoveAck():
                     self._acks[("move", msg.move_id)] = msg
                 case Status():
-                    move = self._move
-                    if move is not None and msg.move_id == move.move_id:
-                        move.end = msg
+                    if msg.move_id == self._move_id and msg.move_id != 0:
+                        self._move_end = msg
                 case Fault() if msg.code in SAFETY_FAULTS:
                     self._safety.append(msg)
                 case Fault():
@@ -755,22 +720,22 @@ class RtTargetRig(RigBase):
             out.append(Frame((sample + 1) * self.dt, vertices, (x, y, theta)))
         return tuple(out)
 
-    def _update_move(self, end: int) -> None:
-        move = self._move
-        if move is None or move.status.done:
+    def stop_move(self, reason: str) -> None:
+        """A ``Stop`` frame: the target decelerates at its next sample and reports the
+        move's end (a timeout names the move it stops)."""
+        if reason == "timeout":
+            self.send(Stop("timeout", self._move_id))
+        else:
+            self.send(Stop("host_request"))
+
+    def _report_end(self) -> None:
+        """How the target says the running move ended (its ``Status``), with the event
+        that ended it."""
+        fin = self._move_end
+        if fin is None or not self.moves.running:
             return
-        fin = move.end
-        if fin is not None and fin.sample < end:
-            event = None
-            if fin.outcome not in ("done", "stopped", "running", "none"):
-                event = self._last_event.get(fin.outcome)
-            if move.timed_out:
-                move.status.finish("timeout", fin.sample)
-            elif fin.outcome == "done":
-                move.status.finish("arrived", fin.sample, event=event)
-            else:
-                move.status.finish("stopped", fin.sample, event=event)
-            return
-        if not move.timed_out and self.time > move.status.deadline_s:
-            move.timed_out = True
-            self.send(Stop("timeout", move.move_id))
+        event = None
+        if fin.outcome not in ("done", "stopped", "running", "none"):
+            event = self._last_event.get(fin.outcome)
+        how = "arrived" if fin.outcome == "done" else "stopped"
+        self.moves.ended(MoveEnd(how, fin.sample, event))

@@ -24,8 +24,8 @@ import numpy as np
 import numpy.typing as npt
 
 from micropush.errors import MechanicsError
+from micropush.facts import SAMPLE_RATE_HZ
 from micropush.hardware.block import Frame
-from micropush.spec.facts import SAMPLE_RATE_HZ
 
 __all__ = ["Camera", "CameraParams", "pose_from_vertices"]
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from micropush.facts import SensorFacts
 from micropush.hardware.block import Frame
 from micropush.hardware.sim.rig import (
     TruthSink,
@@ -29,7 +30,6 @@ from micropush.hardware.sim.rig import (
 from micropush.hardware.sim.world import world_params
 from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
-from micropush.spec.facts import SensorFacts
 from micropush.spec.profile import SimulatedSourceSpec
 
 __all__ = ["FollowingSimulation"]

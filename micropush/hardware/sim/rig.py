@@ -6,12 +6,13 @@ block sizes. A read steps the compiled fast loop (:mod:`.loop`) forward; nothing
 re-run. The rig models both places a guard can run (``guard.site`` of the profile):
 
 ``device``
-    The fast loop runs the detector bank on every sample and stops the stage
-    ``guard.latency`` after the sample of an event a guarded move waits for, as a
-    realtime target does.
+    :class:`SimGuard`: the fast loop runs the detector bank on every sample and stops
+    the stage ``guard.latency`` after the sample of an event a guarded move waits for,
+    or of a safety event at any time, as a realtime target does.
 ``host``
-    The loop runs no detectors; the host reads a block, finds the event, and its stop
-    command reaches the stage ``guard.link_latency`` after the end of that block.
+    A :class:`~micropush.hardware.guard.HostGuard`: the loop runs no detectors; the
+    host's bank sees each block the rig read, and its stop command reaches the stage
+    ``guard.link_latency`` after the end of that block.
 
 Every stop then slows the stage down at its own deceleration. What a real rig could not
 deliver (the true force and poses, contact flags) goes to the ``truth`` sink for the run
@@ -21,13 +22,16 @@ record, never into a block.
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from micropush.errors import HardwareError, MechanicsError
 from micropush.events import Event
+from micropush.facts import SAMPLE_RATE_HZ, SensorFacts
 from micropush.hardware.block import Frame, SampleBlock
+from micropush.hardware.guard import HostGuard
+from micropush.hardware.moves import MoveEnd
 from micropush.hardware.rig import RigBase
 from micropush.hardware.sim.camera import Camera, CameraParams
 from micropush.hardware.sim.loop import (
@@ -49,7 +53,6 @@ from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
-from micropush.spec.facts import SAMPLE_RATE_HZ, SensorFacts
 
 __all__ = [
     "SimulatedRig",
@@ -170,7 +173,7 @@ class SimStage(_SimDevice):
         return self._rig.start_move(target_xy, speed_m_per_s, None)
 
     def stop(self) -> None:
-        self._rig.command_stop()
+        self._rig.stop_move("host_request")
 
     def position(self) -> tuple[float, float]:
         return self._rig.xy.position()
@@ -227,6 +230,8 @@ class SimRotationStage(_SimDevice):
 class SimGuard(_SimDevice):
     """Guarded moves ended by the fast loop, ``guard.latency`` after the event."""
 
+    site: Literal["device"] = "device"
+
     @property
     def latency_s(self) -> float:
         return float(self._rig.profile.guard.latency)
@@ -253,7 +258,7 @@ class SimGuard(_SimDevice):
     def tare(self, offset_N: float, noise_N: float) -> None:
         self._rig.require_guard().tare(offset_N, noise_N)
 
-    def move_until(
+    def move(
         self,
         target_xy: tuple[float, float],
         speed_m_per_s: float,
@@ -261,6 +266,10 @@ class SimGuard(_SimDevice):
         max_force_N: float | None = None,
     ) -> MoveStatus:
         return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
+
+    def watch(self, block: SampleBlock) -> SampleBlock:
+        """The fast loop found the block's events and used its zero already."""
+        return block
 
 
 class SimulatedRig(RigBase):
@@ -278,13 +287,8 @@ class SimulatedRig(RigBase):
     def __init__(
         self, profile: Any, experiment: Any, seed: int, truth: TruthSink | None = None
     ) -> None:
-        super().__init__()
-        self.profile = profile
-        self.name = profile.name
-        self.sample_rate_Hz = float(profile.sample_rate)
-        self.dt = 1.0 / self.sample_rate_Hz
+        super().__init__(profile)
         self.facts = profile.sensor_facts()
-        self.guard_site: str = profile.guard.site
         world_seq, sensor_seq, camera_seq, rotation_seq = np.random.SeedSequence(seed).spawn(4)
         self.params = world_params(profile, experiment, seed)
         self.world = PushingWorld(self.params, np.random.default_rng(world_seq))
@@ -305,41 +309,30 @@ class SimulatedRig(RigBase):
         self.stage = SimStage(self, "stage")
         self.force = SimForceSensor(self, "force")
         self.camera = SimCamera(self, "camera") if self.cam is not None else None
-        self.guard = SimGuard(self, "guard")
+        self.device_guard = profile.guard.site == "device"
+        self.guard: SimGuard | HostGuard = (
+            SimGuard(self, "guard")
+            if self.device_guard
+            else HostGuard(self.stage, self.moves, self.facts, float(profile.guard.link_latency))
+        )
         self.rotation = (
             SimRotationStage(self, "rotation", np.random.default_rng(rotation_seq))
             if profile.rotation_stage.enabled
             else None
         )
         self._vertices = self.params.bodies[0].vertices
-        self._samples = 0
         self._ctl = np.array([-1.0, 0.0, -1.0, 0.0, 0.0, -1.0, -1.0])
         self._ctl[CTL_LATENCY] = round(profile.guard.latency * self.sample_rate_Hz)
         self._link_n = round(profile.guard.link_latency * self.sample_rate_Hz)
         self._bank: DetectorBank | None = None
         self._stops = np.zeros(0, dtype=np.int8)
-        self._status: MoveStatus | None = None
         self._fired: Event | None = None
-        self._timed_out = False
-        self._timeout = profile.runtime
         self._truth = truth
         self._object_names = object_names(experiment)
         if truth is not None:
             truth.declare(self.truth_channels())
 
     # ------------------------------------------------------------------ the Rig protocol
-
-    @property
-    def capabilities(self) -> frozenset[str]:
-        return frozenset(self.profile.capabilities())
-
-    @property
-    def samples(self) -> int:
-        return self._samples
-
-    @property
-    def time(self) -> float:
-        return self._samples * self.dt
 
     def devices(self) -> dict[str, Any]:
         found: dict[str, Any] = {"stage": self.stage, "force": self.force, "guard": self.guard}
@@ -352,11 +345,9 @@ class SimulatedRig(RigBase):
     def halt(self) -> None:
         self.xy.stop(self._samples)
 
-    def read(self, n: int) -> SampleBlock:
+    def read_samples(self, first_sample: int, n: int) -> SampleBlock:
         """Step the fast loop ``n`` samples forward and return what a rig measures."""
-        if n < 0:
-            raise ValueError(f"n must be >= 0, got {n}")
-        s0 = self._samples
+        s0 = first_sample
         nb = self.world.n_bodies
         force = np.empty(n)
         stage = np.empty((n, 2))
@@ -368,7 +359,7 @@ class SimulatedRig(RigBase):
         slipping = np.empty(n, dtype=np.int8)
         zero = np.zeros(n)
         bank = self._bank
-        guard_on = bank is not None and self.guard_site == "device"
+        guard_on = bank is not None and self.device_guard
         self._ctl[CTL_GUARD_ON] = 1.0 if guard_on else 0.0
         if bank is None:
             bank = _EMPTY_BANK
@@ -409,12 +400,13 @@ class SimulatedRig(RigBase):
         )
         self.xy.stop_at = int(self._ctl[CTL_STOP_AT])
         self.xy.samples = s0 + n
-        self._samples = s0 + n
-        t = (s0 + np.arange(1, n + 1)) * self.dt
-        events = tuple(self._device_event(bank, ev_out[r], t) for r in range(n_ev))
+        t = self.times(s0, n)
+        events = tuple(bank.event(ev_out[r], t, s0) for r in range(n_ev))
         if guard_on and self._ctl[CTL_FIRED_SAMPLE] >= s0:
             self._fired = events[int(self._ctl[CTL_FIRED_ROW])]
-        self._update_status()
+        if self._ctl[CTL_ENDED] != 0.0:
+            how = "arrived" if self._ctl[CTL_ENDED] == ARRIVED else "stopped"
+            self.moves.ended(MoveEnd(how, int(self._ctl[CTL_END_SAMPLE]), self._fired))
         frames = self._frames(s0, n, poses)
         if self._truth is not None:
             rows = {
@@ -462,60 +454,30 @@ class SimulatedRig(RigBase):
     ) -> MoveStatus:
         """Start a move; with ``until``, one the device guard ends (and ``max_force_N``
         its force cap, N)."""
-        if until is not None and self.guard_site != "device":
-            raise HardwareError("this rig guards on the host: use stage.move")
+        if until is not None and not self.device_guard:
+            raise HardwareError("this rig guards on the host: use its guard's move")
         start = self.xy.setpoint
         duration = self.xy.move(target_xy, speed_m_per_s)
-        if self._bank is not None:
-            stiffness = self.facts.stiffness_N_per_m
+        if self._bank is not None and self.device_guard:
             speed = self.xy.speed_m_per_s
-            self._bank.new_move(force_rate(start, target_xy, speed, stiffness), speed, max_force_N)
+            rate = force_rate(start, target_xy, speed, self.facts.stiffness_N_per_m)
+            self._bank.new_move(rate, speed, max_force_N)
             self._stops = self._bank.stops(until or ())
         self._ctl[CTL_FIRED_SAMPLE] = -1.0
         self._ctl[CTL_ENDED] = 0.0
         self._fired = None
-        policy = self._timeout
-        deadline = self.time + policy.move_timeout_factor * duration + policy.move_timeout_margin
-        status = MoveStatus(
-            (float(target_xy[0]), float(target_xy[1])),
-            speed_m_per_s,
-            self._samples,
-            deadline,
-            duration,
-        )
-        self._timed_out = False
-        if self._status is not None and not self._status.done:
-            self._status.finish("stopped", self._samples - 1)
-        self._status = status
+        status = self.moves.begin(target_xy, speed_m_per_s, self._samples, duration)
         if not self.xy.is_moving():
-            status.finish("arrived", self._samples - 1)
+            self.moves.ended(MoveEnd("arrived", self._samples - 1))
+            self.moves.update(self._samples)
         return status
 
-    def command_stop(self) -> None:
-        """A stop from the host: it reaches the stage after the link latency."""
-        self.xy.stop(self._samples + self._link_n)
+    def stop_move(self, reason: str) -> None:
+        """A stop from the host reaches the stage after the link latency; the device's
+        own deadline stops it at once."""
+        self.xy.stop(self._samples if reason == "timeout" else self._samples + self._link_n)
 
     # ------------------------------------------------------------------ internals
-
-    def _device_event(self, bank: DetectorBank, row: np.ndarray, t: np.ndarray) -> Event:
-        return bank.event(row, t, self._samples - len(t))
-
-    def _update_status(self) -> None:
-        status = self._status
-        if status is None or status.done:
-            return
-        if self._ctl[CTL_ENDED] != 0.0:
-            end = int(self._ctl[CTL_END_SAMPLE])
-            if self._timed_out:
-                status.finish("timeout", end)
-            elif self._ctl[CTL_ENDED] == ARRIVED:
-                status.finish("arrived", end, event=self._fired)
-            else:
-                status.finish("stopped", end, event=self._fired)
-            return
-        if not self._timed_out and self.time > status.deadline_s:
-            self._timed_out = True
-            self.xy.stop(self._samples)
 
     def _frames(self, s0: int, n: int, poses: np.ndarray) -> tuple[Frame, ...]:
         if self.cam is None:

@@ -50,7 +50,7 @@ import numpy.typing as npt
 from numba import njit
 from scipy import signal
 
-from micropush.spec.facts import SAMPLE_RATE_HZ
+from micropush.facts import SAMPLE_RATE_HZ
 
 __all__ = [
     "ForceSensor",

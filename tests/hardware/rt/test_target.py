@@ -351,7 +351,7 @@ def test_a_guarded_move_stops_on_the_target_one_sample_after_contact(
         tare(rig)
         x, y = rig.position
         target = (x, y + 100e-6)  # through the part's edge, 30 um ahead
-        status = rig.guard.move_until(target, SPEED, {"contact"})
+        status = rig.guard.move(target, SPEED, {"contact"})
         blk = read_until_done(rig, status, limit_s=2.0)
         assert status.outcome == "stopped"
         event = status.event
@@ -412,7 +412,7 @@ def test_settings_the_target_cannot_take_are_refused_clearly(
             tare(rig)
         x, y = rig.position
         with pytest.raises(HardwareError, match=r"refused the move: fault"):
-            rig.guard.move_until((x, y - 10e-6), SPEED, {"contact"})
+            rig.guard.move((x, y - 10e-6), SPEED, {"contact"})
         # a parameter in a slot where it has no place
         with can.Bus(interface="virtual", channel=channel, ignore_config=True) as probe:
             answers = ask(probe, [ParamSet("threshold", 1.0, 0), ParamSet("force_limit", 1.0, 3)])
@@ -420,7 +420,7 @@ def test_settings_the_target_cannot_take_are_refused_clearly(
         # and then the settings of a run arm it
         rig.guard.configure(rt_profile.detectors, **settings)
         tare(rig)
-        status = rig.guard.move_until((x, y - 10e-6), SPEED, {"contact"})
+        status = rig.guard.move((x, y - 10e-6), SPEED, {"contact"})
         read_until_done(rig, status)
         assert status.outcome == "arrived"
         assert emulator.faults == []
@@ -442,7 +442,7 @@ def test_a_new_load_replaces_the_detectors_of_the_last(
             rig.guard.configure(detectors, **guard_settings(rt_profile))
             tare(rig)
             x, y = rig.position
-            status = rig.guard.move_until((x, y + 100e-6), SPEED, {"contact"})
+            status = rig.guard.move((x, y + 100e-6), SPEED, {"contact"})
             blocks = [read_until_done(rig, status)]
             assert status.outcome == "stopped"
             status = rig.stage.move((x, rig.position[1] + 40e-6), SPEED)
@@ -709,7 +709,7 @@ def test_a_command_out_of_range_is_refused_before_it_is_sent(
         with pytest.raises(HardwareError, match=r"GuardedMoveGo\.speed: 0\.02 m/s is out of range"):
             rig.stage.move((x, y - 10e-6), 20e-3)
         with pytest.raises(HardwareError, match=r"GuardedMoveGo\.until: teleport cannot end"):
-            rig.guard.move_until((x, y - 10e-6), SPEED, {"teleport"})
+            rig.guard.move((x, y - 10e-6), SPEED, {"teleport"})
         assert not [m for _, m in handled if isinstance(m, GuardedMove)]
         # within the frame's range but past the stage's travel: the target refuses it
         with pytest.raises(SafetyViolation, match=r"outside its travel"):

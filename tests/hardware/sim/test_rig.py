@@ -85,7 +85,7 @@ def push(
         x, y = rig.stage.position()
         target = (x, y + 2 * SPEED * N / rig.sample_rate_Hz)
         status = (
-            rig.guard.move_until(target, SPEED, until)
+            rig.guard.move(target, SPEED, until)
             if until is not None
             else rig.stage.move(target, SPEED)
         )
@@ -170,8 +170,10 @@ def test_host_stop_reaches_the_stage_after_the_link_latency(base: tuple[Any, Any
         rig.read(500)
         assert status.outcome == "stopped"
         assert status.stop_sample == 500 + link + 1  # one sample of deceleration
-        with pytest.raises(HardwareError, match="guards on the host"):
-            rig.guard.move_until((x, y), SPEED, {"contact"})
+        # its guard is the host's, and guards nothing before the runtime configures it
+        assert rig.guard.site == "host" and rig.guard.latency_s == host.link_latency
+        with pytest.raises(HardwareError, match="not been configured"):
+            rig.guard.move((x, y), SPEED, {"contact"})
 
 
 def test_a_move_that_cannot_end_times_out(base: tuple[Any, Any]) -> None:
