@@ -170,7 +170,17 @@ def _run(args: argparse.Namespace) -> int:
 def _bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "what",
-        choices=["sim", "detectors", "stops", "interrupt", "diskfull", "fuzz", "rig", "profiles"],
+        choices=[
+            "sim",
+            "detectors",
+            "stops",
+            "interrupt",
+            "diskfull",
+            "fuzz",
+            "rig",
+            "profiles",
+            "stream",
+        ],
         help="what to measure",
     )
     parser.add_argument(
@@ -186,7 +196,7 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="first seed of the runs (detectors: default 4000, past the tuning seeds "
         "0-19, 1000-1039 and 2000-2039; stops: default 0); interrupt, diskfull, fuzz: the "
-        "seed of their random draws (default 0)",
+        "seed of their random draws (default 0); stream: the run's seed (default 0)",
     )
     parser.add_argument(
         "--conditions",
@@ -242,7 +252,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="NAME",
-        help="profiles: run on this built-in profile only (repeat for several; default all)",
+        help="profiles, stream: run on this built-in profile only (repeat for several; "
+        "default all)",
     )
     parser.add_argument(
         "--load",
@@ -300,6 +311,8 @@ def _bench(args: argparse.Namespace) -> int:
         return EXIT_OK
     if args.what == "detectors":
         return _bench_detectors(args)
+    if args.what == "stream":
+        return _bench_stream(args)
     if args.what in ("rig", "profiles"):
         return _bench_rig(args)
     if args.runs is not None and args.runs < 1:
@@ -318,6 +331,21 @@ def _bench(args: argparse.Namespace) -> int:
             Issue("command line", 0, 0, "--duration", "expected a finite number of seconds > 0")
         )
     return _print_figures(bench_sim(runs=args.runs, duration=args.duration), args.json)
+
+
+def _bench_stream(args: argparse.Namespace) -> int:
+    from micropush.bench.rig import PROFILES
+    from micropush.bench.stream import bench_stream, format_stream, public
+
+    for name in args.profile or ():
+        if name not in PROFILES:
+            expected = f"expected one of {', '.join(PROFILES)}, got {name!r}"
+            raise ConfigError(Issue("command line", 0, 0, "--profile", expected))
+    figures = bench_stream(tuple(args.profile or PROFILES), seed=args.first_seed or 0)
+    print(format_stream(figures))
+    if args.json:
+        print(json.dumps(_finite(public(figures)), allow_nan=False))
+    return EXIT_OK
 
 
 def _bench_rig(args: argparse.Namespace) -> int:

@@ -48,7 +48,9 @@ EVENT_TYPES: tuple[str, ...] = (
 #: arrived, stopped, timeout); a stop was requested by a signal and motion has stopped
 #: (``detail`` the reason, ``interrupted (SIGTERM)``); the supervisor refused a move whose
 #: target lies outside the travel box (``detail`` which axis and by how much); a write of
-#: the run record failed and motion has stopped (``detail`` why: a full disk); a probe
+#: the run record failed and motion has stopped (``detail`` why: a full disk); a streamed
+#: move took a command (``detail`` its mode, velocity or setpoint, ``value`` its size in
+#: m/s or m, ``sample`` the first sample it applies to); a probe
 #: fitted an edge to its touches (``value`` its angle in rad, with its point, extent and
 #: touches); the plan's pose estimate was updated (``value`` its angle, ``detail`` from
 #: what); the rotation stage turned the substrate (``value`` the commanded turn, rad).
@@ -63,6 +65,7 @@ RECORD_EVENTS: tuple[str, ...] = (
     "interrupted",
     "travel_limit",
     "record_failed",
+    "command",
 )
 
 

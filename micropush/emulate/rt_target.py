@@ -10,7 +10,9 @@ rate; the host reaches it only through the message set of :mod:`.messages`:
   Physical settings (``ParamSet tip_friction``) are taken before ``start_run``.
 - ``ParamSet`` loads the guard's settings (:mod:`.params`), ``Tare`` the zero,
   ``GuardedMoveTarget`` + ``GuardedMoveGo`` start a move (answered by ``GuardedMoveAck``),
-  ``Stop`` halts at the next sample.
+  ``StreamBounds`` + ``StreamGo`` a streamed move (state ``tracking``) that ``Velocity``
+  and ``Setpoint`` then steer, its silence watched in the fast loop; ``Stop`` halts at
+  the next sample.
 - Every sample goes out as telemetry (force, both stage positions, the zero's drift);
   events as ``Event``, the force limit and sensor faults as ``Fault``, the end of a move
   as ``Status``; the vision system's pose estimates as ``VisionPose``; a heartbeat every
@@ -67,12 +69,15 @@ from micropush.hardware.rt.messages import (
     ParamAck,
     ParamSet,
     RtMessage,
+    Setpoint,
     Status,
     Stop,
+    StreamMove,
     Tare,
     TareAck,
     TargetHeartbeat,
     TelemetrySample,
+    Velocity,
     VisionPose,
     encode,
 )
@@ -80,6 +85,7 @@ from micropush.hardware.rt.params import GuardParams
 from micropush.hardware.rt.priority import raise_priority
 from micropush.hardware.sim.rig import SimulatedRig
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import STREAM_ABORTS, MotionStream, StreamRequest
 from micropush.resources import DEFAULT_EXPERIMENT, DEFAULT_PROFILE
 from micropush.spec.profile import RtProfileSpec, SimulatedProfileSpec
 
@@ -94,6 +100,8 @@ DEFAULT_PORT = 29536
 RECEIVER_BEHIND_TIMEOUTS = 4
 
 _REPORTED = frozenset(SIGNAL_EVENTS + MOVE_EVENTS)
+#: A streamed move's ends that the Status frame names.
+_STREAM_OUTCOMES = frozenset(("duration", *STREAM_ABORTS))
 
 
 class _HostLost:
@@ -177,6 +185,7 @@ class TargetEmulator:
         self._state = "boot"
         self._move_id = 0
         self._status: MoveStatus | None = None
+        self._stream: MotionStream | None = None
         self._reported = True
         self._pending_target: tuple[int, tuple[float, float]] | None = None
         self._tare_offset = 0.0
@@ -355,9 +364,11 @@ class TargetEmulator:
         status = self._status
         if status is not None and status.done and not self._reported:
             self._reported = True
-            if self._state == "guarded_move":
+            if self._state in ("guarded_move", "tracking"):
                 self._state = "idle"
             outcome = "done" if status.outcome == "arrived" else "stopped"
+            if status.reason in _STREAM_OUTCOMES:
+                outcome = status.reason
             if status.event is not None and status.event.type in _REPORTED:
                 outcome = status.event.type
             sample = status.stop_sample if status.stop_sample is not None else rig.samples - 1
@@ -435,6 +446,14 @@ class TargetEmulator:
                 self._send(self._tare(msg))
             case GuardedMove():
                 self._send(self._move(msg))
+            case StreamMove():
+                self._send(self._stream_move(msg))
+            case Velocity():
+                if self._stream is not None and self._state == "tracking":
+                    self._stream.velocity(msg.velocity_xy_m_per_s)
+            case Setpoint():
+                if self._stream is not None and self._state == "tracking":
+                    self._stream.setpoint(msg.target_xy_m)
             case Stop():
                 if self._rig is not None:
                     self._rig.stage.stop()
@@ -454,7 +473,7 @@ class TargetEmulator:
                 return ParamAck(msg.param, msg.slot, "out_of_range", msg.value)
             self._settings["tip_friction"] = msg.value
             return ParamAck(msg.param, msg.slot, "applied", msg.value)
-        if self._state == "guarded_move":
+        if self._state in ("guarded_move", "tracking"):
             return ParamAck(msg.param, msg.slot, "busy", msg.value)
         return self._params.apply(msg)
 
@@ -480,7 +499,7 @@ class TargetEmulator:
     def _tare(self, msg: Tare) -> TareAck:
         if self._rig is None:
             return TareAck("fault", 0)
-        if self._state == "guarded_move":
+        if self._state in ("guarded_move", "tracking"):
             return TareAck("busy", self._rig.samples)
         if not self._configure():
             return TareAck("fault", self._rig.samples)
@@ -507,10 +526,41 @@ class TargetEmulator:
             return GuardedMoveAck(msg.move_id, "fault", rig.samples)
         self._move_id = msg.move_id
         self._status = status
+        self._stream = None
         self._reported = False
         self._state = "guarded_move"
         planned = min(65.535, math.ceil(status.planned_s * 1e3) / 1e3)
         return GuardedMoveAck(msg.move_id, "accepted", status.start_sample, planned)
+
+    def _stream_move(self, msg: StreamMove) -> GuardedMoveAck:
+        rig = self._rig
+        if rig is None:
+            return GuardedMoveAck(msg.move_id, "not_running", 0)
+        if self._state == "fault":
+            return GuardedMoveAck(msg.move_id, "fault", rig.samples)
+        if not self._configure():
+            return GuardedMoveAck(msg.move_id, "fault", rig.samples)
+        try:
+            request = StreamRequest(
+                max_speed_m_per_s=msg.max_speed_m_per_s,
+                reach_xy_m=msg.reach_xy_m,
+                duration_s=msg.duration_s,
+                timeout_s=msg.timeout_s,
+                until=msg.until,
+                max_force_N=msg.max_force_N,
+            )
+            stream = rig.guard.stream(request)
+        except SafetyViolation:
+            return GuardedMoveAck(msg.move_id, "out_of_travel", rig.samples)
+        except HardwareError:
+            return GuardedMoveAck(msg.move_id, "bad_speed", rig.samples)
+        self._move_id = msg.move_id
+        self._status = stream.status
+        self._stream = stream
+        self._reported = False
+        self._state = "tracking"
+        planned = min(65.535, math.ceil(request.duration_s * 1e3) / 1e3)
+        return GuardedMoveAck(msg.move_id, "accepted", stream.status.start_sample, planned)
 
     def _start_run(self) -> None:
         self._end_run()
@@ -523,6 +573,7 @@ class TargetEmulator:
         self._params = GuardParams(dict(self._params.values), changed=bool(self._params.values))
         self._rig = rig
         self._status = None
+        self._stream = None
         self._reported = True
         self._move_id = 0
         self._tare_offset = 0.0

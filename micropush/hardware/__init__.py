@@ -29,15 +29,19 @@ from micropush.hardware.protocols import (
     Rig,
     RotationStage,
     Stage,
+    StreamingGuard,
+    StreamingStage,
     check_supports,
 )
 from micropush.hardware.registry import ENTRY_POINT_GROUP, Backend, backend, kinds, make_rig
 from micropush.hardware.rig import RigBase
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import STREAM_ABORTS, MotionStream, StreamRequest
 
 __all__ = [
     "CAPABILITIES",
     "ENTRY_POINT_GROUP",
+    "STREAM_ABORTS",
     "Backend",
     "Camera",
     "Device",
@@ -47,6 +51,7 @@ __all__ = [
     "Guard",
     "GuardSite",
     "HostGuard",
+    "MotionStream",
     "MoveEnd",
     "MovePolicy",
     "MoveStatus",
@@ -58,6 +63,9 @@ __all__ = [
     "SampleBlock",
     "Stage",
     "StatedForceSensor",
+    "StreamRequest",
+    "StreamingGuard",
+    "StreamingStage",
     "backend",
     "check_supports",
     "kinds",

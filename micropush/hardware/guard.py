@@ -24,8 +24,9 @@ from micropush.events import SAFETY_EVENTS
 from micropush.facts import SensorFacts
 from micropush.hardware.block import SampleBlock
 from micropush.hardware.moves import MoveTracker
-from micropush.hardware.protocols import Stage
+from micropush.hardware.protocols import Stage, StreamingStage
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import MotionStream, StreamRequest
 from micropush.signals.bank import DetectorBank, force_rate
 from micropush.signals.build import guard_bank
 
@@ -112,6 +113,18 @@ class HostGuard:
         bank.new_move(rate, speed_m_per_s, max_force_N)
         self._until = frozenset(until) | ({"pressed"} if max_force_N is not None else set())
         return self._stage.move(target_xy, speed_m_per_s)
+
+    def stream(self, request: StreamRequest) -> MotionStream:
+        """Start a streamed move on the stage (it must stream) under the host's bank: the
+        detectors are armed once, for the fastest force rate the stream can build."""
+        bank = self._require()
+        stage = self._stage
+        if not isinstance(stage, StreamingStage):
+            raise HardwareError(f"{stage!r} cannot stream: it has no stream()")
+        speed = request.max_speed_m_per_s
+        bank.new_move(self._facts.stiffness_N_per_m * speed, speed, request.max_force_N)
+        self._until = request.events
+        return stage.stream(request)
 
     def watch(self, block: SampleBlock) -> SampleBlock:
         """Run the bank over ``block``: its events, the zero in use at each sample; an

@@ -14,7 +14,11 @@ tracker owns the rules, the same on every rig:
 - **completion**: a move's status completes on the read that reaches its end sample,
   never before its data has been read;
 - **the guard's event**: a host guard that found the event a move waits for names it
-  here, and the status carries it (an event after the move ended is not its event).
+  here, and the status carries it (an event after the move ended is not its event);
+- **streams**: a streamed move (:mod:`micropush.hardware.streams`) whose commands stop
+  coming for longer than its ``timeout`` is aborted (``silence``), as is one the host
+  finds breaking a bound; an aborted move ends ``aborted`` with its reason however the
+  stage then stops.
 
 As in ophyd-async's ``StandardMovable``: one move algorithm, a small set of backend hooks.
 """
@@ -34,13 +38,15 @@ __all__ = ["MoveEnd", "MovePolicy", "MoveTracker"]
 @dataclass(frozen=True)
 class MoveEnd:
     """How a backend saw its move end: ``arrived`` or ``stopped`` (or ``failed``, with an
-    error), on run-wide sample ``sample``, with the event that ended it where a guard on
-    the device ended it."""
+    error, or ``aborted``), on run-wide sample ``sample``, with the event that ended it
+    where a guard on the device ended it, and the reason a streamed move ended for where
+    the device ended it itself (``duration``, ``travel``, ``silence``)."""
 
     outcome: MoveOutcome
     sample: int
     event: Event | None = None
     error: HardwareError | None = None
+    reason: str | None = None
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,9 @@ class MoveTracker:
         self._end: MoveEnd | None = None
         self._event: Event | None = None
         self._timed_out = False
+        self._abort: str | None = None
+        self._silence_s: float | None = None
+        self._last_command = 0
 
     @property
     def current(self) -> MoveStatus | None:
@@ -88,11 +97,18 @@ class MoveTracker:
         return self._status is not None and not self._status.done
 
     def begin(
-        self, target: tuple[float, float], speed: float, start_sample: int, planned_s: float
+        self,
+        target: tuple[float, float],
+        speed: float,
+        start_sample: int,
+        planned_s: float,
+        *,
+        silence_s: float | None = None,
     ) -> MoveStatus:
         """A move the backend started on run-wide sample ``start_sample``, planned to take
         ``planned_s`` (s): its status, with its deadline. A move still running ends as
-        ``stopped`` on the sample before."""
+        ``stopped`` on the sample before. A streamed move gives ``silence_s``: the longest
+        it may go without a command (s), counted from its start."""
         previous = self._status
         if previous is not None and not previous.done:
             previous.finish("stopped", max(start_sample - 1, previous.start_sample, 0))
@@ -104,7 +120,23 @@ class MoveTracker:
         self._end = None
         self._event = None
         self._timed_out = False
+        self._abort = None
+        self._silence_s = silence_s
+        self._last_command = start_sample
         return status
+
+    def commanded(self, sample: int) -> None:
+        """The running streamed move took a command before run-wide sample ``sample``."""
+        if self.running:
+            self._last_command = max(self._last_command, sample)
+
+    def abort(self, reason: str) -> None:
+        """End the running move as ``aborted`` for ``reason`` (a bound it broke): the stage
+        is stopped at once, and the move ends on the sample it stops on."""
+        if not self.running or self._abort is not None:
+            return
+        self._abort = reason
+        self._stop("abort")
 
     def ended(self, end: MoveEnd) -> None:
         """The backend saw the running move end. The first end it reports counts; a later
@@ -145,10 +177,21 @@ class MoveTracker:
             return
         end = self._end
         if end is not None and end.sample < samples_read:
-            outcome: MoveOutcome = "timeout" if self._timed_out else end.outcome
+            outcome: MoveOutcome = end.outcome
+            reason = end.reason
+            if self._timed_out:
+                outcome = "timeout"
+            elif self._abort is not None:
+                outcome, reason = "aborted", self._abort
             event = end.event if end.event is not None else self._event
-            status.finish(outcome, end.sample, event=event, error=end.error)
+            status.finish(outcome, end.sample, event=event, error=end.error, reason=reason)
             return
         if not self._timed_out and samples_read * self.dt > status.deadline_s:
             self._timed_out = True
             self._stop("timeout")
+        elif (
+            self._silence_s is not None
+            and end is None
+            and (samples_read - self._last_command) * self.dt > self._silence_s
+        ):
+            self.abort("silence")

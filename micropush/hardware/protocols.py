@@ -21,6 +21,10 @@ Capabilities (:data:`CAPABILITIES`, the names a profile and an experiment use):
 ``rotation``
     :class:`RotationStage`: a rotation stage under the substrate that turns it, and the
     parts resting on it, about a fixed axis.
+``streaming``
+    :class:`StreamingGuard`: the rig's guard runs streamed moves (a running move whose
+    velocity or setpoint the host changes, under the armed guard; see
+    :mod:`micropush.hardware.streams`). A host guard needs a :class:`StreamingStage`.
 ``device_guard``
     The rig's fast loop can end guarded moves itself, a stated number of samples after
     the event (a realtime target): its :class:`Guard` may run on the device. Without it,
@@ -46,6 +50,7 @@ from micropush.errors import HardwareError
 from micropush.facts import SensorFacts
 from micropush.hardware.block import Frame, SampleBlock
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import MotionStream, StreamRequest
 
 __all__ = [
     "CAPABILITIES",
@@ -58,12 +63,21 @@ __all__ = [
     "Rig",
     "RotationStage",
     "Stage",
+    "StreamingGuard",
+    "StreamingStage",
     "check_supports",
     "protocol_members",
 ]
 
 #: Capability names, in the order they are listed.
-CAPABILITIES: tuple[str, ...] = ("stage", "force", "camera", "rotation", "device_guard")
+CAPABILITIES: tuple[str, ...] = (
+    "stage",
+    "force",
+    "camera",
+    "rotation",
+    "streaming",
+    "device_guard",
+)
 
 
 @runtime_checkable
@@ -99,6 +113,16 @@ class Stage(Protocol):
 
     def position(self) -> tuple[float, float]:
         """The position as the stage reports it, m."""
+        ...
+
+
+@runtime_checkable
+class StreamingStage(Protocol):
+    """A stage that runs streamed moves (a host guard streams through it)."""
+
+    def stream(self, request: StreamRequest) -> MotionStream:
+        """Start a streamed move from where the stage is (see
+        :mod:`micropush.hardware.streams`)."""
         ...
 
 
@@ -241,6 +265,18 @@ class Guard(Protocol):
         """The block as the guard saw it: its events (in sample order, run-wide sample
         numbers) and the force zero it used at each sample; the rig's ``read`` passes
         every block through it."""
+        ...
+
+
+@runtime_checkable
+class StreamingGuard(Protocol):
+    """A guard that runs streamed moves (the ``streaming`` capability)."""
+
+    def stream(self, request: StreamRequest) -> MotionStream:
+        """Start a streamed move from where the stage is, ended by the request's events,
+        the force limit and faults, as :meth:`Guard.move` is; the detectors are armed
+        once, at its start, for the fastest force rate it can build (stiffness x
+        ``max_speed``)."""
         ...
 
 

@@ -31,6 +31,7 @@ from micropush.hardware.protocols import (
     Rig,
     RotationStage,
     Stage,
+    StreamingGuard,
     protocol_members,
 )
 
@@ -150,6 +151,7 @@ _CAPABILITY_DEVICES: dict[str, tuple[str, type]] = {
     "force": ("force", ForceSensor),
     "camera": ("camera", Camera),
     "rotation": ("rotation", RotationStage),
+    "streaming": ("guard", StreamingGuard),
 }
 
 

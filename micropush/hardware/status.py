@@ -4,8 +4,10 @@ A stage returns a :class:`MoveStatus` at once when asked to move. The device com
 ``arrived`` on the target, ``stopped`` when it halted early (a stop command or, for a
 guarded move on the device, the guard's event), ``timeout`` when the move outlived the
 deadline the device set for it (from distance, speed and acceleration), ``failed`` when
-the device reported an error. A stop is an expected end, not a failure: ``success`` is
-true for ``arrived`` and ``stopped``.
+the device reported an error, ``aborted`` when a streamed move broke one of its bounds
+(``reason``: ``travel``, ``speed`` or ``silence``, see :mod:`micropush.hardware.streams`) and
+motion was stopped. A stop is an expected end, not a failure: ``success`` is true for
+``arrived`` and ``stopped``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from micropush.events import Event
 
 __all__ = ["MoveOutcome", "MoveStatus"]
 
-MoveOutcome = Literal["arrived", "stopped", "timeout", "failed"]
+MoveOutcome = Literal["arrived", "stopped", "timeout", "failed", "aborted"]
 
 
 class MoveStatus:
@@ -50,6 +52,9 @@ class MoveStatus:
         self.stop_sample: int | None = None
         self.event: Event | None = None
         self.error: HardwareError | None = None
+        #: Why the move ended, where more is to be said than its outcome: a streamed
+        #: move's ``duration``, ``travel``, ``speed`` or ``silence``.
+        self.reason: str | None = None
         self._callbacks: list[Callable[[MoveStatus], None]] = []
 
     @property
@@ -76,6 +81,7 @@ class MoveStatus:
         *,
         event: Event | None = None,
         error: HardwareError | None = None,
+        reason: str | None = None,
     ) -> None:
         """Complete the status (for drivers): how, and on which run-wide sample motion
         ended. A second call is ignored: the first end is the one that happened."""
@@ -85,6 +91,7 @@ class MoveStatus:
         self.stop_sample = stop_sample
         self.event = event
         self.error = error
+        self.reason = reason
         callbacks, self._callbacks = self._callbacks, []
         for cb in callbacks:
             cb(self)

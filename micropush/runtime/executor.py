@@ -19,7 +19,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from pydantic import ValidationError
@@ -33,8 +33,9 @@ from micropush.errors import (
 from micropush.events import SAFETY_EVENTS, Event
 from micropush.fsm import CompiledMachine
 from micropush.hardware.block import Frame, SampleBlock
-from micropush.hardware.protocols import Rig
+from micropush.hardware.protocols import Rig, StreamingGuard
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import MotionStream, StreamRequest
 from micropush.mechanics.geometry import (
     EDGE_DIRECTIONS,
     edge_facing,
@@ -60,11 +61,34 @@ from micropush.spec.expressions import (
 )
 from micropush.spec.machine import si_value
 
-__all__ = ["Abort", "Executor", "Outcome", "Recording", "Scope", "StopRecord", "robust_rms"]
+__all__ = [
+    "Abort",
+    "Executor",
+    "Outcome",
+    "Recording",
+    "Scope",
+    "Steer",
+    "StopRecord",
+    "robust_rms",
+]
 
 
 #: Camera frames the final pose estimate averages over.
 ESTIMATE_FRAMES = 5
+
+#: A streamed move's steering: given the block just read (None before the first) and the
+#: stream, send commands and say how many samples to read next (None: the usual block).
+Steer = Callable[[SampleBlock | None, MotionStream], int | None]
+
+#: The unit a stream command's value is recorded in, by mode.
+_COMMAND_UNITS = {"velocity": "um_per_s", "setpoint": "um"}
+
+#: What an aborted stream's reason means, for the run's summary.
+_ABORT_REASONS = {
+    "speed": "a command asked for more than its speed bound",
+    "travel": "it reached the edge of its travel box",
+    "silence": "its commands stopped coming for longer than its timeout",
+}
 
 
 def robust_rms(x: np.ndarray) -> float:
@@ -233,6 +257,7 @@ class Executor:
             "rotate": self._rotate,
             "probe": self._probe,
             "estimate": self._estimate,
+            "stream": self._stream,
         }
         self.edge = EdgeView(math.nan, math.nan, math.nan, math.nan, 0)
         self.part = PartView.of(workpiece.shape.vertices())
@@ -511,6 +536,33 @@ class Executor:
         target = (x + d * math.sin(action.alpha), y + d * math.cos(action.alpha))
         return self.guarded_move(target, action.speed, set(action.until), action.max_force)
 
+    def _stream(self, action: Any) -> Outcome:
+        """Stream the action's velocity program: each direction of ``alphas`` for
+        ``every`` s in turn, for ``duration`` s, from where the stage is."""
+        request = StreamRequest(
+            max_speed_m_per_s=action.speed,
+            reach_xy_m=(action.reach, action.reach),
+            duration_s=action.duration,
+            timeout_s=action.timeout,
+            until=frozenset(action.until),
+            max_force_N=action.max_force,
+        )
+        rate = self.rig.sample_rate_Hz
+        every = max(1, round(action.every * rate))
+        first = self.rig.samples
+        velocities = [
+            (action.speed * math.sin(a), action.speed * math.cos(a)) for a in action.alphas
+        ]
+
+        def steer(_blk: SampleBlock | None, stream: MotionStream) -> int:
+            k = (self.rig.samples - first) // every
+            index = k % len(velocities)
+            if len(stream.sent) <= k:
+                stream.velocity(velocities[index])
+            return first + (k + 1) * every - self.rig.samples
+
+        return self.streamed_move(request, steer)
+
     def _probe(self, action: Any) -> Outcome:
         """Touch the edge at each offset, back off, and fit the edge to the touches."""
         v = self.workpiece.shape.vertices()
@@ -627,7 +679,6 @@ class Executor:
                 target_um=[target[0] * 1e6, target[1] * 1e6],
             )
             raise Abort(str(exc), "travel_limit") from exc
-        stop_on = set(until) | set(SAFETY_EVENTS)
         start = self.rig.stage.position()
         rate = force_rate(start, target, speed, self.rig.force.facts.stiffness_N_per_m)
         status = self.guard.move(target, speed, until, max_force)
@@ -639,6 +690,85 @@ class Executor:
             speed_um_per_s=speed * 1e6,
             **({} if max_force is None else {"max_force_uN": max_force * 1e6}),
         )
+        return self._follow(status, set(until), start)
+
+    def streamed_move(self, request: StreamRequest, steer: Steer) -> Outcome:
+        """Move under the armed guard while ``steer`` changes the velocity or setpoint.
+
+        ``steer(block, stream)`` is called before the first read (``block`` None) and
+        after every block read while the stream runs; it sends its commands through
+        ``stream`` and returns how many samples to read next (None: the usual block).
+        Returns ``done`` when the stream ran its duration or ``steer`` ended it, or the
+        event that ended it. A stream that broke a bound (a command beyond its speed, a
+        point outside its travel box, commands that stopped coming) aborts the run once
+        motion has stopped, as the force limit and faults do.
+        """
+        if "streaming" not in self.rig.capabilities:
+            raise Abort(f"rig {self.rig.name!r} cannot stream motion", "fault")
+        start = self.rig.stage.position()
+        x0, x1, y0, y1 = request.box(start)
+        for corner in ((x0, y0), (x1, y1)):
+            try:
+                self.supervisor.check_target(corner)
+            except SafetyViolation as exc:
+                self._event(
+                    Event(
+                        "travel_limit",
+                        self.rig.time,
+                        "supervisor",
+                        0.0,
+                        self.rig.samples - 1,
+                        f"the stream's travel box: {exc}",
+                    ),
+                )
+                raise Abort(f"the stream's travel box: {exc}", "travel_limit") from exc
+        guard = cast(StreamingGuard, self.guard)
+        stream = guard.stream(request)
+        until = set(request.events)
+        self._event(
+            Event(
+                "move",
+                self.rig.time,
+                "runtime",
+                self.rig.force.facts.stiffness_N_per_m * request.max_speed_m_per_s,
+                stream.status.start_sample,
+                ",".join(sorted(until)),
+            ),
+            streamed=True,
+            max_speed_um_per_s=request.max_speed_m_per_s * 1e6,
+            reach_um=[r * 1e6 for r in request.reach_xy_m],
+            duration_s=request.duration_s,
+            timeout_s=request.timeout_s,
+            **({} if request.max_force_N is None else {"max_force_uN": request.max_force_N * 1e6}),
+        )
+        # read often enough that silence is the host's choice, never a long block's
+        most = max(1, min(self.block, round(0.5 * request.timeout_s * self.rig.sample_rate_Hz)))
+        recorded = 0
+
+        def step(blk: SampleBlock | None) -> int:
+            nonlocal recorded
+            ask = steer(blk, stream) if stream.running else None
+            for sample, (mode, value) in stream.sent[recorded:]:
+                self._event(
+                    Event("command", self.rig.time, "runtime", math.hypot(*value), sample, mode),
+                    **{f"{mode}_{_COMMAND_UNITS[mode]}": [v * 1e6 for v in value]},
+                )
+            recorded = len(stream.sent)
+            return most if ask is None else max(1, min(int(ask), most))
+
+        return self._follow(stream.status, until, start, step)
+
+    def _follow(
+        self,
+        status: MoveStatus,
+        until: set[str],
+        start: tuple[float, float],
+        step: Callable[[SampleBlock | None], int] | None = None,
+    ) -> Outcome:
+        """Read the rig until the move ``status`` ends, and say what its end means; a
+        streamed move's ``step`` is called before the first read and after every block,
+        and says how many samples to read next."""
+        stop_on = until | set(SAFETY_EVENTS)
         found: Event | None = None
         safety: Event | None = None
         at_event = final = np.array(self.rig.stage.position())
@@ -646,8 +776,9 @@ class Executor:
         interrupted = False
         late = False
         try:
+            n = step(None) if step is not None else self.block
             while not status.done:
-                blk, events = self._read(max(1, self._until_deadline(self.block)))
+                blk, events = self._read(max(1, self._until_deadline(n)))
                 final = blk.stage[-1]
                 if not interrupted and self._stop_requested():
                     interrupted = True
@@ -669,6 +800,8 @@ class Executor:
                 if safety is None:
                     # the guard watches every sample, in the move or after it
                     safety = next((e for e in events if e.type in SAFETY_EVENTS), None)
+                if step is not None and not status.done and not interrupted and not late:
+                    n = step(blk)
         finally:
             self._in_move = False
         travel = float(np.hypot(*(final - at_event)))
@@ -681,8 +814,9 @@ class Executor:
                 status.stop_sample if status.stop_sample is not None else self.rig.samples - 1,
                 status.outcome or "",
             ),
+            **({} if status.reason is None else {"reason": status.reason}),
         )
-        outcome = self._ended(status, found, set(until), travel)
+        outcome = self._ended(status, found, until, travel)
         if safety is not None:  # also when another event had already stopped the move
             self._abort_on(safety)
         if interrupted:
@@ -704,6 +838,13 @@ class Executor:
             )
             return Outcome("timeout")
         event = status.event
+        if status.outcome == "aborted" and (event is None or event.type not in SAFETY_EVENTS):
+            why = _ABORT_REASONS.get(status.reason or "", status.reason or "a bound")
+            raise Abort(
+                f"the streamed move was aborted at t = {self.rig.time:.4f} s: {why}; "
+                "motion has stopped",
+                "stream_" + (status.reason or "aborted"),
+            )
         if event is None or (event.type not in until and event.type not in SAFETY_EVENTS):
             return Outcome("done")
         stop = status.stop_sample if status.stop_sample is not None else self.rig.samples - 1

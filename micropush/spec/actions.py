@@ -31,6 +31,7 @@ __all__ = [
     "PushAction",
     "RotateAction",
     "SetAction",
+    "StreamAction",
     "TareAction",
     "WaitAction",
 ]
@@ -211,6 +212,28 @@ class RotateAction(SpecModel):
     angle: Annotated[Angle, Field(ge=-math.pi, le=math.pi)]
 
 
+class StreamAction(SpecModel):
+    """Move at ``speed`` along each direction of ``alphas`` in turn (rad from +y towards
+    +x), ``every`` s each, cycling, for ``duration`` s: one streamed move, so the stage
+    turns from one direction to the next without stopping and the detectors are armed
+    once, at its start. It ends on one of ``until`` (or, with ``max_force``, ``pressed``),
+    or when ``duration`` has passed (``done``). ``reach`` bounds the travel on each side
+    of the start, along x and along y; ``timeout`` is the longest the stage goes on
+    without a command. A stream that reaches the edge of its reach, or whose commands
+    stop coming, stops the stage and aborts the run. Needs the ``streaming`` capability.
+    """
+
+    kind: Literal["stream"] = "stream"
+    alphas: Annotated[list[Angle], Field(min_length=1, max_length=64)]
+    speed: PositiveVelocity = "0.2 mm/s"
+    every: Annotated[Time, Field(gt=0)] = "33 ms"
+    duration: Annotated[Time, Field(gt=0, le=600)]
+    reach: Annotated[Length, Field(gt=0)] = "500 um"
+    timeout: Annotated[Time, Field(gt=0, le=10)] = "100 ms"
+    until: list[EventName] = Field(default_factory=list)
+    max_force: PositiveForce | None = None
+
+
 #: Any action, told apart by its ``kind``.
 ActionSpec = Annotated[
     TareAction
@@ -222,6 +245,7 @@ ActionSpec = Annotated[
     | ProbeAction
     | EstimateAction
     | SetAction
-    | RotateAction,
+    | RotateAction
+    | StreamAction,
     Field(discriminator="kind"),
 ]

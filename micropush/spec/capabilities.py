@@ -47,6 +47,7 @@ ACTION_NEEDS: dict[str, tuple[str, ...]] = {
     "probe": ("stage", "force"),
     "estimate": (),
     "rotate": ("rotation",),
+    "stream": ("stage", "force", "streaming"),
 }
 
 

@@ -393,11 +393,13 @@ class FaultSpec(SpecModel):
 
     ``no_connection``: the ``device`` does not answer when the rig opens. ``nan`` and
     ``stall`` (``device: force`` only): from run time ``at`` (s) on, every force reading
-    is NaN, or the last reading repeated.
+    is NaN, or the last reading repeated. ``command_loss`` (``device: stage`` only): from
+    run time ``at`` on, the link loses every command of a streamed move, as when the host
+    falls silent mid-stream.
     """
 
     device: Literal["stage", "force", "camera"]
-    kind: Literal["no_connection", "nan", "stall"]
+    kind: Literal["no_connection", "nan", "stall", "command_loss"]
     at: NonNegativeTime = "0 s"
 
     @model_validator(mode="after")
@@ -407,6 +409,10 @@ class FaultSpec(SpecModel):
                 "fault",
                 "a {kind} fault is a force-sensor fault; expected device: force",
                 {"kind": self.kind},
+            )
+        if self.kind == "command_loss" and self.device != "stage":
+            raise PydanticCustomError(
+                "fault", "a command_loss fault is a stage fault; expected device: stage", {}
             )
         return self
 
@@ -428,7 +434,9 @@ class SimulatedProfileSpec(ProfileSpec):
     rotation_stage: RotationStageSpec = Field(default_factory=RotationStageSpec)
     faults: Annotated[list[FaultSpec], Field(max_length=16)] = Field(default_factory=list)
 
-    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "device_guard"})
+    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset(
+        {"stage", "force", "streaming", "device_guard"}
+    )
 
     @model_validator(mode="after")
     def _sensor_below_nyquist(self) -> Self:
@@ -584,7 +592,7 @@ class PiProfileSpec(ProfileSpec):
     )
     guard: GuardSpec = Field(default_factory=lambda: GuardSpec(site="host"))
 
-    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force"})
+    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "streaming"})
 
     @model_validator(mode="after")
     def _recorder_divides_the_servo_rate(self) -> Self:
@@ -745,7 +753,9 @@ class RtProfileSpec(ProfileSpec):
         ],
     ] = Field(default_factory=dict)
 
-    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset({"stage", "force", "device_guard"})
+    KIND_CAPABILITIES: ClassVar[frozenset[str]] = frozenset(
+        {"stage", "force", "streaming", "device_guard"}
+    )
 
     def capabilities(self) -> frozenset[str]:
         extra = {"camera"} if self.vision is not None else set()

@@ -6,6 +6,7 @@ emulator, the realtime target against its emulator on a virtual CAN bus (both on
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from micropush.hardware import Device, Guard, Rig, check_supports, make_rig
+from micropush.hardware import Device, Guard, Rig, StreamRequest, check_supports, make_rig
 from micropush.hardware.registry import backend
 from micropush.loader import load_experiment, resolve_profile
 from micropush.resources import builtin_names
@@ -161,3 +162,134 @@ def test_a_guarded_move_ends_on_its_event(rig: Any) -> None:
             (profile.guard.latency + 0.2e-3 / _stage_acceleration(profile) + 1e-4)
             * rig.sample_rate_Hz
         )
+
+
+def _wait(rig: Any, seconds: float) -> None:
+    """Read ``seconds`` of samples, 5 ms at a time (the rig's own rate)."""
+    block = max(1, round(0.005 * rig.sample_rate_Hz))
+    for _ in range(max(1, round(seconds / 0.005))):
+        rig.read(block)
+
+
+#: How far (s) a rig's samples may run ahead of the host's reads before a stream's end is
+#: read: the PI recorder keeps recording while the host is held up (a busy machine).
+_BACKLOG_S = 30.0
+
+
+def _armed(rig: Any) -> Any:
+    """``rig`` with its guard configured and tared at rest; its profile."""
+    profile = resolve_profile(rig.name)
+    rig.guard.configure(
+        profile.detectors, force_limit_N=20e-6, fault_stall_s=0.01, baseline=profile.baseline
+    )
+    tare = rig.read(200).force
+    rig.guard.tare(float(np.mean(tare)), float(np.std(tare)))
+    return profile
+
+
+def _zigzag(rig: Any, stream: Any, speed: float, every_s: float, changes: int) -> np.ndarray:
+    """Steer ``stream`` at 45 deg and 135 deg in turn (y reverses, x runs on), ``every_s``
+    each; the reported positions read meanwhile, 5 ms at a time."""
+    stage = []
+    block = round(0.005 * rig.sample_rate_Hz)
+    for k in range(changes):
+        v = speed / math.sqrt(2.0)
+        assert stream.velocity((v, (-1) ** k * v)), stream.status.reason
+        for _ in range(round(every_s / 0.005)):
+            stage.append(rig.read(block).stage)
+    return np.concatenate(stage)
+
+
+def test_a_stream_turns_without_stopping_under_the_armed_guard(rig: Any) -> None:
+    assert "streaming" in rig.capabilities
+    _armed(rig)
+    speed = 0.2e-3
+    request = StreamRequest(speed, (100e-6, 100e-6), 5.0, 0.2, {"contact", "obstacle"})
+    stream = rig.guard.stream(request)
+    every = 0.035  # s a direction
+    xy = _zigzag(rig, stream, speed, every, changes=8)
+    stream.end()
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "stopped" and stream.status.event is None
+    # the stage goes up and down in turn and, once it has started (the host may be
+    # behind the samples it commands for), never holds still for 10 ms on the way
+    y = xy[:, 1]
+    assert np.ptp(y) > 0.5 * speed / math.sqrt(2.0) * every
+    started = int(np.argmax(np.any(xy != xy[0], axis=1)))
+    window = round(0.010 * rig.sample_rate_Hz)
+    windows = np.lib.stride_tricks.sliding_window_view(xy[started:], window, axis=0)
+    assert np.all(np.ptp(windows, axis=2).max(axis=1) > 0.0)
+    _wait(rig, 0.02)
+    held = rig.stage.position()
+    _wait(rig, 0.02)
+    assert rig.stage.position() == pytest.approx(held, abs=1e-9)
+
+
+def test_a_stream_ends_at_its_duration(rig: Any) -> None:
+    _armed(rig)
+    stream = rig.guard.stream(StreamRequest(0.2e-3, (100e-6, 100e-6), 0.3, 0.2))
+    for _ in range(40):
+        if stream.status.done:
+            break
+        stream.velocity((0.0, -0.1e-3))
+        _wait(rig, 0.01)
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "arrived" and stream.status.reason == "duration"
+    took = (stream.status.stop_sample - stream.status.start_sample) / rig.sample_rate_Hz
+    assert 0.3 <= took <= 0.3 + 0.05
+
+
+def test_a_command_beyond_the_bounds_aborts_the_stream_and_stops(rig: Any) -> None:
+    _armed(rig)
+    stream = rig.guard.stream(StreamRequest(0.2e-3, (50e-6, 50e-6), 5.0, 0.2))
+    assert stream.velocity((0.0, -0.2e-3))
+    _wait(rig, 0.02)
+    assert not stream.velocity((0.0, -0.5e-3))  # beyond the speed bound: not sent
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "aborted" and stream.status.reason == "speed"
+    assert not stream.status.success
+    _wait(rig, 0.03)
+    held = rig.stage.position()
+    _wait(rig, 0.03)
+    assert rig.stage.position() == pytest.approx(held, abs=1e-9)
+
+    x, y = rig.stage.position()
+    stream = rig.guard.stream(StreamRequest(0.2e-3, (50e-6, 50e-6), 5.0, 0.2))
+    assert not stream.setpoint((x, y - 80e-6))  # outside the travel box
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "aborted" and stream.status.reason == "travel"
+
+
+def test_a_stream_reaching_the_edge_of_its_box_is_aborted(rig: Any) -> None:
+    _armed(rig)
+    _, y0 = rig.stage.position()
+    stream = rig.guard.stream(StreamRequest(0.5e-3, (20e-6, 20e-6), 5.0, 0.2))
+    for _ in range(30):
+        if stream.status.done:
+            break
+        stream.velocity((0.0, -0.5e-3))
+        _wait(rig, 0.01)
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "aborted" and stream.status.reason == "travel"
+    _wait(rig, 0.03)
+    assert rig.stage.position()[1] >= y0 - 20e-6 - 1e-6
+
+
+def test_a_silent_host_leaves_the_stage_holding_within_one_timeout(rig: Any) -> None:
+    _armed(rig)
+    timeout = 0.05
+    stream = rig.guard.stream(StreamRequest(0.2e-3, (100e-6, 100e-6), 5.0, timeout))
+    stream.velocity((0.0, -0.2e-3))
+    _wait(rig, 0.005)
+    last = rig.samples  # the host falls silent here
+    y_last = rig.stage.position()[1]
+    run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
+    assert stream.status.outcome == "aborted" and stream.status.reason == "silence"
+    _wait(rig, 0.05)
+    held = rig.stage.position()
+    _wait(rig, 0.03)
+    assert rig.stage.position() == pytest.approx(held, abs=1e-9)
+    # it ran on for one timeout at most (plus the stop at the stage's deceleration)
+    assert y_last - held[1] <= 0.2e-3 * (timeout + 0.005) + 1e-6
+    if rig.guard.site == "device":  # the device's own watchdog stopped it
+        assert stream.status.stop_sample - last <= round((timeout + 0.01) * rig.sample_rate_Hz)

@@ -16,7 +16,15 @@ recorder on both axes' actual positions
   read), stopped after ``STP``, timed out after the profile's deadline (``HLT``). A
   move's status completes once the sample it ended on has been read;
 - guarded moves stop on the host: the runtime finds the event at the end of a block and
-  calls :meth:`stop`. The controller's errors (``ERR?`` after each command) arrive as
+  calls :meth:`stop`;
+- a streamed move (:mod:`micropush.hardware.streams`) is the controller's own
+  trajectory generator retargeted while it runs: a velocity command sets each axis'
+  velocity (``VEL``) and a new ``MOV`` target one stream timeout ahead along it
+  (clipped to the travel box), renewed on every read while commands keep coming; a
+  setpoint is a ``MOV`` to it at the speed bound. So the stage never runs further than
+  one timeout past the last command: a host that falls silent leaves it holding
+  within one timeout. Its duration, and reaching the edge of its box (``travel``), are
+  found in the recorded positions. The controller's errors (``ERR?`` after each command) arrive as
   micropush's: error 7 (out of limits) as a :class:`~micropush.errors.SafetyViolation`.
 
 Force, and camera frames, come from the source the profile's ``force:`` names
@@ -45,6 +53,7 @@ from micropush.hardware.pi.pipython_link import open_pipython_device
 from micropush.hardware.rig import RigBase
 from micropush.hardware.sources import make_source
 from micropush.hardware.status import MoveStatus
+from micropush.hardware.streams import MotionStream, StreamCommand, StreamRequest
 
 __all__ = ["PiRig"]
 
@@ -75,6 +84,20 @@ class _Stage(_Device):
 
     def position(self) -> tuple[float, float]:
         return self._rig.position
+
+    def stream(self, request: StreamRequest) -> MotionStream:
+        return self._rig.start_stream(request)
+
+
+class _PiStream:
+    """A streamed move as the PI rig drives it: its bounds and the last command."""
+
+    def __init__(self, request: StreamRequest, box: tuple[float, float, float, float]) -> None:
+        self.request = request
+        self.box = box
+        self.velocity: tuple[float, float] | None = None
+        self.commanded_at = 0
+        self.end_sample = 0
 
 
 class _Camera(_Device):
@@ -120,6 +143,7 @@ class PiRig(RigBase):
         self._travel: dict[str, tuple[float, float]] = {}
         self._on_target: int | None = None
         self._inside_since: int | None = None
+        self._stream: _PiStream | None = None
         self.stage = _Stage(self, "stage")
         self.force = StatedForceSensor(self, "force", self.source.facts, self.source.identify())
         self.camera = _Camera(self, "camera") if self.source.frame_rate_Hz is not None else None
@@ -175,10 +199,13 @@ class PiRig(RigBase):
         if xy.shape != (n, 2):
             raise HardwareError(f"PI controller: asked for {n} recorded points, got {xy.shape[0]}")
         force, frames = self.source.step(s0, xy)
-        self._track_arrival(s0, xy)
         if n:
             self._position = (float(xy[-1, 0]), float(xy[-1, 1]))
-        self._arrival(client)
+        if self._stream is not None and self.moves.running:
+            self._follow_stream(client, s0, xy)
+        else:
+            self._track_arrival(s0, xy)
+            self._arrival(client)
         t = self.times(s0, n)
         return SampleBlock(first_sample=s0, t=t, force=force, stage=xy, frames=frames)
 
@@ -288,7 +315,106 @@ class PiRig(RigBase):
         planned = distance / speed_m_per_s + self._settling(speed_m_per_s)
         self._on_target = None
         self._inside_since = None
+        self._stream = None
         return self.moves.begin(target, speed_m_per_s, start, planned)
+
+    # ------------------------------------------------------------------ streams
+
+    def start_stream(self, request: StreamRequest) -> MotionStream:
+        """Start a streamed move from where the controller holds the stage (see the
+        module docstring)."""
+        client = self._require()
+        held = client.targets(list(self._axes))
+        start = (held[self._axes[0]], held[self._axes[1]])
+        box = request.box(start)
+        self._check_travel((box[0], box[2]))
+        self._check_travel((box[1], box[3]))
+        stream = _PiStream(request, box)
+        first = client.recorded_count(1)
+        stream.commanded_at = self._samples
+        stream.end_sample = first + round(request.duration_s * self.sample_rate_Hz)
+        status = self.moves.begin(
+            start, request.max_speed_m_per_s, first, request.duration_s, silence_s=request.timeout_s
+        )
+        self._on_target = None
+        self._inside_since = None
+        self._stream = stream
+        return MotionStream(
+            status,
+            request,
+            start,
+            self.moves,
+            send=self._stream_command,
+            end=lambda: self.stop_move("host_request"),
+            clock=lambda: self._samples,
+            sample_rate_Hz=self.sample_rate_Hz,
+        )
+
+    def _stream_command(self, command: StreamCommand) -> None:
+        stream = self._stream
+        if stream is None:
+            return
+        mode, value = command
+        stream.commanded_at = self._samples
+        if mode == "velocity":
+            stream.velocity = value
+            self._retarget(stream, stream.request.timeout_s)
+        else:
+            stream.velocity = None
+            here = self._position
+            self._drive(here, value, stream.request.max_speed_m_per_s)
+
+    def _retarget(self, stream: _PiStream, ahead_s: float) -> None:
+        """Aim the controller ``ahead_s`` (s) along the commanded velocity, inside the box."""
+        assert stream.velocity is not None
+        vx, vy = stream.velocity
+        x, y = self._position
+        x0, x1, y0, y1 = stream.box
+        target = (
+            min(max(x + vx * ahead_s, x0), x1),
+            min(max(y + vy * ahead_s, y0), y1),
+        )
+        self._drive((x, y), target, math.hypot(vx, vy))
+
+    def _drive(self, here: tuple[float, float], target: tuple[float, float], speed: float) -> None:
+        """Send the controller to ``target`` (m) along a straight line at ``speed`` (m/s)."""
+        client = self._require()
+        dx, dy = target[0] - here[0], target[1] - here[1]
+        distance = math.hypot(dx, dy)
+        share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
+        client.set_velocity(
+            {a: max(MIN_AXIS_SPEED, speed * f) for a, f in zip(self._axes, share, strict=True)}
+        )
+        client.move(dict(zip(self._axes, target, strict=True)))
+
+    def _follow_stream(self, client: GcsClient, s0: int, xy: np.ndarray) -> None:
+        """After a read in a stream: end it at its duration, abort it at the edge of its
+        box, and renew the velocity's target while commands keep coming."""
+        stream = self._stream
+        assert stream is not None
+        last = s0 + len(xy) - 1
+        if last >= stream.end_sample:
+            client.stop()
+            self.moves.ended(MoveEnd("arrived", stream.end_sample, reason="duration"))
+            return
+        if stream.velocity is not None and len(xy):
+            x0, x1, y0, y1 = stream.box
+            window = float(self.profile.axes.on_target_window)
+            x, y = xy[-1]
+            vx, vy = stream.velocity
+            at_edge = (
+                (vx < 0 and x <= x0 + window)
+                or (vx > 0 and x >= x1 - window)
+                or (vy < 0 and y <= y0 + window)
+                or (vy > 0 and y >= y1 - window)
+            )
+            if at_edge:
+                self.moves.abort("travel")
+                return
+            age_s = (self._samples - stream.commanded_at) * self.dt
+            left = stream.request.timeout_s - age_s
+            if left > 0:
+                self._retarget(stream, left)
 
     def _settling(self, speed_m_per_s: float) -> float:
         """How long after the setpoint arrives the axes take to come within the on-target
@@ -311,6 +437,7 @@ class PiRig(RigBase):
         if self.moves.running and self.moves.pending_end() is None and status is not None:
             sample = max(client.recorded_count(1) - 1, status.start_sample)
             self.moves.ended(MoveEnd("stopped", sample))
+        self._stream = None
 
     def _track_arrival(self, s0: int, xy: np.ndarray) -> None:
         """Follow the first sample from which the recorded position has stayed within

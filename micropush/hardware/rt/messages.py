@@ -10,6 +10,8 @@ Two messages take two frames each:
 - :class:`GuardedMove` is ``GuardedMoveTarget`` (where to) then ``GuardedMoveGo`` (how,
   and what ends it). Both carry the move id; the target starts the move only on a Go
   whose id matches the last Target frame, so a lost half can never start a wrong move.
+- :class:`StreamMove` is ``StreamBounds`` (its box, timeout and duration) then
+  ``StreamGo`` (its speed bound and what ends it), paired by move id in the same way.
 - :class:`TelemetrySample` is ``TelemetryForce`` plus ``TelemetryPosition`` with the same
   16-bit counter (the low bits of the run-wide sample number).
 
@@ -24,7 +26,7 @@ Errors (rooted in :class:`~micropush.errors.HardwareError`)::
     │                       of its value table), named with its range in SI units
     └── CanFrameError       decode: an unknown id, a wrong length, a value outside the
         │                   signal's range or value table, not a classic data frame
-        └── CanPairingError a second half (GuardedMoveGo) without its first
+        └── CanPairingError a second half (GuardedMoveGo, StreamGo) without its first
 """
 
 from __future__ import annotations
@@ -69,10 +71,12 @@ __all__ = [
     "Setpoint",
     "Status",
     "Stop",
+    "StreamMove",
     "Tare",
     "TareAck",
     "TargetHeartbeat",
     "TelemetrySample",
+    "Velocity",
     "VisionPose",
     "database",
     "encode",
@@ -311,6 +315,41 @@ class Setpoint:
 
 
 @dataclass(frozen=True)
+class StreamMove:
+    """Start a streamed move (see :mod:`micropush.hardware.streams`) at rest from where
+    the stage is: a travel box ``reach_xy_m`` (m, 1 um steps, up to 16.383 mm) to each
+    side, at most ``timeout_s`` (s, 0.1 ms steps, up to 0.4095 s) between commands, at
+    most ``duration_s`` (s, 10 ms steps, up to 655.35 s) in all, never faster than
+    ``max_speed_m_per_s``; it ends on the events in ``until`` or, with ``max_force_N``,
+    ``pressed``, as a :class:`GuardedMove` does. :class:`Velocity` and :class:`Setpoint`
+    then steer it."""
+
+    move_id: int
+    reach_xy_m: tuple[float, float]
+    timeout_s: float
+    duration_s: float
+    max_speed_m_per_s: float
+    until: frozenset[str] = field(default_factory=frozenset)
+    max_force_N: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "reach_xy_m", _xy(self.reach_xy_m))
+        object.__setattr__(self, "until", frozenset(self.until))
+
+
+@dataclass(frozen=True)
+class Velocity:
+    """A velocity (m/s, 1 nm/s steps, +-8.388608 mm/s) a running stream moves at from the
+    next sample on; ``counter`` counts Velocity and Setpoint frames and wraps at 65536."""
+
+    counter: int
+    velocity_xy_m_per_s: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity_xy_m_per_s", _xy(self.velocity_xy_m_per_s))
+
+
+@dataclass(frozen=True)
 class Tare:
     """A new force zero ``offset_N`` (N, 1 pN steps, +-2.1 mN) from the next sample on, and
     the RMS noise ``noise_N`` (N, 0 to 16.8 uN) measured over the tare."""
@@ -424,6 +463,8 @@ RtMessage: TypeAlias = (
     | GuardedMove
     | GuardedMoveAck
     | Setpoint
+    | StreamMove
+    | Velocity
     | Tare
     | TareAck
     | ParamSet
@@ -482,6 +523,11 @@ def _signals_of(msg: RtMessage) -> list[_Frame]:
         case Setpoint():
             x, y = msg.target_xy_m
             return [("Setpoint", {"counter": msg.counter, "target_x": x, "target_y": y})]
+        case StreamMove():
+            return _stream_frames(msg)
+        case Velocity():
+            vx, vy = msg.velocity_xy_m_per_s
+            return [("Velocity", {"counter": msg.counter, "vx": vx, "vy": vy})]
         case Tare():
             return [("Tare", {"offset": msg.offset_N, "noise": msg.noise_N})]
         case TareAck():
@@ -542,46 +588,63 @@ def _signals_of(msg: RtMessage) -> list[_Frame]:
     raise TypeError(f"not a message of the realtime target's set: {msg!r}")
 
 
-def _guarded_move_frames(msg: GuardedMove) -> list[_Frame]:
+def _ends(go_name: str, until: frozenset[str], max_force_N: float | None) -> dict[str, Any]:
+    """The ``until_*`` bits and ``max_force`` of a Go frame (``GuardedMoveGo``,
+    ``StreamGo``), checked."""
     events = until_events()
-    unknown = sorted(msg.until - set(events))
+    unknown = sorted(until - set(events))
     if unknown:
         raise CanRangeError(
-            f"GuardedMoveGo.until: {', '.join(unknown)} cannot end a guarded move; it takes "
+            f"{go_name}.until: {', '.join(unknown)} cannot end a guarded move; it takes "
             f"{', '.join(events)} (the force limit and faults end every move)",
-            message="GuardedMoveGo",
+            message=go_name,
             signal="until",
-            value=msg.until,
+            value=until,
         )
-    go = _message("GuardedMoveGo")
-    max_force = go.get_signal_by_name("max_force")
-    if msg.max_force_N is None:
+    max_force = _message(go_name).get_signal_by_name("max_force")
+    if max_force_N is None:
         raw_force = 0.0
     else:
-        raw_force = float(msg.max_force_N)
+        raw_force = float(max_force_N)
         if math.isfinite(raw_force) and round(raw_force / max_force.conversion.scale) < 1:
             raise CanRangeError(
-                f"GuardedMoveGo.max_force: {raw_force:g} N is below one step "
+                f"{go_name}.max_force: {raw_force:g} N is below one step "
                 f"({max_force.conversion.scale:g} N; 0 means none): give None or a force in "
                 f"[{max_force.conversion.scale:g}, {max_force.maximum:.12g}] N",
-                message="GuardedMoveGo",
+                message=go_name,
                 signal="max_force",
                 value=raw_force,
                 minimum=max_force.conversion.scale,
                 maximum=max_force.maximum,
                 unit="N",
             )
+    values: dict[str, Any] = {"max_force": raw_force}
+    values.update({f"until_{e}": int(e in until) for e in events})
+    return values
+
+
+def _guarded_move_frames(msg: GuardedMove) -> list[_Frame]:
     x, y = msg.target_xy_m
-    go_values: dict[str, Any] = {
-        "move_id": msg.move_id,
-        "speed": msg.speed_m_per_s,
-        "max_force": raw_force,
-    }
-    go_values.update({f"until_{e}": int(e in msg.until) for e in events})
+    go_values = {"move_id": msg.move_id, "speed": msg.speed_m_per_s}
+    go_values |= _ends("GuardedMoveGo", msg.until, msg.max_force_N)
     return [
         ("GuardedMoveTarget", {"move_id": msg.move_id, "target_x": x, "target_y": y}),
         ("GuardedMoveGo", go_values),
     ]
+
+
+def _stream_frames(msg: StreamMove) -> list[_Frame]:
+    rx, ry = msg.reach_xy_m
+    bounds = {
+        "move_id": msg.move_id,
+        "reach_x": rx,
+        "reach_y": ry,
+        "timeout": msg.timeout_s,
+        "duration": msg.duration_s,
+    }
+    go_values = {"move_id": msg.move_id, "max_speed": msg.max_speed_m_per_s}
+    go_values |= _ends("StreamGo", msg.until, msg.max_force_N)
+    return [("StreamBounds", bounds), ("StreamGo", go_values)]
 
 
 def _is_integer_signal(sig: Signal) -> bool:
@@ -737,17 +800,20 @@ class Decoder:
         self._force: _ForceHalf | None = None
         self._position: _PositionHalf | None = None
         self._target: tuple[int, tuple[float, float]] | None = None
+        self._bounds: tuple[int, dict[str, Any]] | None = None
         self.orphans = 0
 
     @property
     def pending(self) -> int:
         """Halves waiting for their partner."""
-        return sum(h is not None for h in (self._force, self._position, self._target))
+        halves = (self._force, self._position, self._target, self._bounds)
+        return sum(h is not None for h in halves)
 
     def reset(self) -> None:
         """Forget every waiting half."""
         self._force = self._position = None
         self._target = None
+        self._bounds = None
 
     def decode_all(self, frames: Iterable[can.Message]) -> list[RtMessage]:
         """Decode frames in order, returning the complete messages."""
@@ -867,6 +933,15 @@ class Decoder:
                 )
             case "Setpoint":
                 return Setpoint(counter=v["counter"], target_xy_m=(v["target_x"], v["target_y"]))
+            case "Velocity":
+                return Velocity(counter=v["counter"], velocity_xy_m_per_s=(v["vx"], v["vy"]))
+            case "StreamBounds":
+                if self._bounds is not None:
+                    self.orphans += 1
+                self._bounds = (v["move_id"], dict(v))
+                return None
+            case "StreamGo":
+                return self._stream_go(db_msg, v)
             case "Tare":
                 return Tare(offset_N=float(v["offset"]), noise_N=float(v["noise"]))
             case "TareAck":
@@ -926,6 +1001,30 @@ class Decoder:
             move_id=move_id,
             target_xy_m=target,
             speed_m_per_s=float(v["speed"]),
+            until=frozenset(e for e in until_events() if v[f"until_{e}"]),
+            max_force_N=max_force if v["max_force"] != 0 else None,
+        )
+
+    def _stream_go(self, db_msg: DbMessage, v: dict[str, Any]) -> StreamMove:
+        move_id = int(v["move_id"])
+        if self._bounds is None or self._bounds[0] != move_id:
+            last = "none" if self._bounds is None else f"move {self._bounds[0]}"
+            raise CanPairingError(
+                f"StreamGo of move {move_id} came without its StreamBounds "
+                f"(the last one waiting: {last})",
+                arbitration_id=db_msg.frame_id,
+                message=db_msg.name,
+                move_id=move_id,
+            )
+        _, b = self._bounds
+        self._bounds = None
+        max_force = float(v["max_force"])
+        return StreamMove(
+            move_id=move_id,
+            reach_xy_m=(float(b["reach_x"]), float(b["reach_y"])),
+            timeout_s=float(b["timeout"]),
+            duration_s=float(b["duration"]),
+            max_speed_m_per_s=float(v["max_speed"]),
             until=frozenset(e for e in until_events() if v[f"until_{e}"]),
             max_force_N=max_force if v["max_force"] != 0 else None,
         )

@@ -56,17 +56,21 @@ from micropush.hardware.rt.messages import (
     ParamAck,
     ParamSet,
     RtMessage,
+    Setpoint,
     Status,
     Stop,
+    StreamMove,
     Tare,
     TareAck,
     TargetHeartbeat,
     TelemetrySample,
+    Velocity,
     VisionPose,
     encode,
 )
 from micropush.hardware.rt.params import guard_params
-from micropush.hardware.status import MoveStatus
+from micropush.hardware.status import MoveOutcome, MoveStatus
+from micropush.hardware.streams import STREAM_ABORTS, MotionStream, StreamCommand, StreamRequest
 from micropush.mechanics.geometry import to_world
 
 __all__ = ["SAFETY_FAULTS", "RtTargetRig", "bus_kwargs", "open_bus"]
@@ -210,6 +214,10 @@ class _Guard(_Device):
     ) -> MoveStatus:
         return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
 
+    def stream(self, request: StreamRequest) -> MotionStream:
+        """A streamed move the target's fast loop runs and guards."""
+        return self._rig.start_stream(request)
+
     def watch(self, block: SampleBlock) -> SampleBlock:
         """The target's fast loop found the block's events and used its zero already."""
         return block
@@ -255,6 +263,7 @@ class RtTargetRig(RigBase):
         self._zero: list[tuple[int, float]] = [(0, 0.0)]
         self._move_id = 0
         self._move_end: Status | None = None
+        self._command_counter = 0
         self._next_id = 0
         self._names: dict[str, str] = {}
         self._last_event: dict[str, Event] = {}
@@ -533,6 +542,56 @@ class RtTargetRig(RigBase):
         self._move_end = None
         return status
 
+    def start_stream(self, request: StreamRequest) -> MotionStream:
+        """Start a streamed move on the target (``StreamBounds`` + ``StreamGo``); its
+        commands go out as ``Velocity`` and ``Setpoint`` frames."""
+        self._next_id = self._next_id % 255 + 1
+        move_id = self._next_id
+        msg = StreamMove(
+            move_id,
+            request.reach_xy_m,
+            request.timeout_s,
+            request.duration_s,
+            request.max_speed_m_per_s,
+            request.until,
+            request.max_force_N,
+        )
+        ack: GuardedMoveAck = self._request(msg, ("move", move_id))
+        if ack.result == "out_of_travel":
+            raise SafetyViolation(
+                f"realtime target: the stream's box ({1e6 * request.reach_xy_m[0]:.3f}, "
+                f"{1e6 * request.reach_xy_m[1]:.3f}) um around the stage is outside its travel"
+            )
+        if not ack.accepted:
+            raise HardwareError(f"realtime target refused the stream: {ack.result}")
+        status = self.moves.begin(
+            self.position,
+            request.max_speed_m_per_s,
+            ack.start_sample,
+            request.duration_s,
+            silence_s=request.timeout_s,
+        )
+        self._move_id = move_id
+        self._move_end = None
+        return MotionStream(
+            status,
+            request,
+            self.position,
+            self.moves,
+            send=self._stream_command,
+            end=lambda: self.stop_move("host_request"),
+            clock=lambda: self._samples,
+            sample_rate_Hz=self.sample_rate_Hz,
+        )
+
+    def _stream_command(self, command: StreamCommand) -> None:
+        mode, value = command
+        self._command_counter = (self._command_counter + 1) & 0xFFFF
+        if mode == "velocity":
+            self.send(Velocity(self._command_counter, value))
+        else:
+            self.send(Setpoint(self._command_counter, value))
+
     # ------------------------------------------------------------------ threads
 
     def _receive(self) -> None:
@@ -725,6 +784,8 @@ class RtTargetRig(RigBase):
         move's end (a timeout names the move it stops)."""
         if reason == "timeout":
             self.send(Stop("timeout", self._move_id))
+        elif reason == "abort":
+            self.send(Stop("abort", self._move_id))
         else:
             self.send(Stop("host_request"))
 
@@ -735,7 +796,12 @@ class RtTargetRig(RigBase):
         if fin is None or not self.moves.running:
             return
         event = None
-        if fin.outcome not in ("done", "stopped", "running", "none"):
+        reason = None
+        how: MoveOutcome = "arrived" if fin.outcome == "done" else "stopped"
+        if fin.outcome == "duration":
+            how, reason = "arrived", "duration"
+        elif fin.outcome in STREAM_ABORTS:
+            how, reason = "aborted", fin.outcome
+        elif fin.outcome not in ("done", "stopped", "running", "none"):
             event = self._last_event.get(fin.outcome)
-        how = "arrived" if fin.outcome == "done" else "stopped"
-        self.moves.ended(MoveEnd(how, fin.sample, event))
+        self.moves.ended(MoveEnd(how, fin.sample, event, reason=reason))

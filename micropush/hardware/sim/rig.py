@@ -45,9 +45,17 @@ from micropush.hardware.sim.loop import (
     run_block,
 )
 from micropush.hardware.sim.sensor import ForceSensor, ForceSensorParams
-from micropush.hardware.sim.stage import ARRIVED, StageAxisParams, XYStage
+from micropush.hardware.sim.stage import (
+    ARRIVED,
+    WHY_DURATION,
+    WHY_SILENCE,
+    WHY_TRAVEL,
+    StageAxisParams,
+    XYStage,
+)
 from micropush.hardware.sim.world import world_params
-from micropush.hardware.status import MoveStatus
+from micropush.hardware.status import MoveOutcome, MoveStatus
+from micropush.hardware.streams import MotionStream, StreamRequest
 from micropush.mechanics._pushing_kernel import make_scratch
 from micropush.mechanics.geometry import to_world
 from micropush.mechanics.pushing import PushingWorld
@@ -178,6 +186,9 @@ class SimStage(_SimDevice):
     def position(self) -> tuple[float, float]:
         return self._rig.xy.position()
 
+    def stream(self, request: StreamRequest) -> MotionStream:
+        return self._rig.start_stream(request, guarded=False)
+
 
 class SimForceSensor(_SimDevice):
     """The cantilever's force sensor, with its stated noise, bandwidth and stiffness."""
@@ -267,6 +278,10 @@ class SimGuard(_SimDevice):
     ) -> MoveStatus:
         return self._rig.start_move(target_xy, speed_m_per_s, until, max_force_N)
 
+    def stream(self, request: StreamRequest) -> MotionStream:
+        """A streamed move the fast loop guards (see :mod:`micropush.hardware.streams`)."""
+        return self._rig.start_stream(request, guarded=True)
+
     def watch(self, block: SampleBlock) -> SampleBlock:
         """The fast loop found the block's events and used its zero already."""
         return block
@@ -303,6 +318,9 @@ class SimulatedRig(RigBase):
             self.dt,
         )
         self.unreachable = {f.device for f in profile.faults if f.kind == "no_connection"}
+        losses = [f.at for f in profile.faults if f.kind == "command_loss"]
+        #: Run-wide sample from which the link loses stream commands (None: never).
+        self.command_loss_from = round(min(losses) * self.sample_rate_Hz) if losses else None
         for f in profile.faults:
             if f.kind in ("nan", "stall"):
                 self.sensor.inject_fault(f.kind, round(f.at * self.sample_rate_Hz))
@@ -327,6 +345,7 @@ class SimulatedRig(RigBase):
         self._bank: DetectorBank | None = None
         self._stops = np.zeros(0, dtype=np.int8)
         self._fired: Event | None = None
+        self._streaming = False
         self._truth = truth
         self._object_names = object_names(experiment)
         if truth is not None:
@@ -405,8 +424,12 @@ class SimulatedRig(RigBase):
         if guard_on and self._ctl[CTL_FIRED_SAMPLE] >= s0:
             self._fired = events[int(self._ctl[CTL_FIRED_ROW])]
         if self._ctl[CTL_ENDED] != 0.0:
-            how = "arrived" if self._ctl[CTL_ENDED] == ARRIVED else "stopped"
-            self.moves.ended(MoveEnd(how, int(self._ctl[CTL_END_SAMPLE]), self._fired))
+            how: MoveOutcome = "arrived" if self._ctl[CTL_ENDED] == ARRIVED else "stopped"
+            why = None
+            if self._streaming:
+                how, why = _STREAM_ENDS.get(self.xy.why, ("stopped", None))
+            end = MoveEnd(how, int(self._ctl[CTL_END_SAMPLE]), self._fired, reason=why)
+            self.moves.ended(end)
         frames = self._frames(s0, n, poses)
         if self._truth is not None:
             rows = {
@@ -466,11 +489,52 @@ class SimulatedRig(RigBase):
         self._ctl[CTL_FIRED_SAMPLE] = -1.0
         self._ctl[CTL_ENDED] = 0.0
         self._fired = None
+        self._streaming = False
         status = self.moves.begin(target_xy, speed_m_per_s, self._samples, duration)
         if not self.xy.is_moving():
             self.moves.ended(MoveEnd("arrived", self._samples - 1))
             self.moves.update(self._samples)
         return status
+
+    def start_stream(self, request: StreamRequest, *, guarded: bool) -> MotionStream:
+        """Start a streamed move from where the stage is; ``guarded``: one the device
+        guard ends (see :mod:`micropush.hardware.streams`)."""
+        if guarded and not self.device_guard:
+            raise HardwareError("this rig guards on the host: use its guard's stream")
+        start = self.xy.setpoint
+        self.xy.stream(
+            request.max_speed_m_per_s,
+            request.box(start),
+            request.duration_s,
+            request.timeout_s,
+        )
+        speed = request.max_speed_m_per_s
+        if self._bank is not None and guarded:
+            rate = self.facts.stiffness_N_per_m * speed
+            self._bank.new_move(rate, speed, request.max_force_N)
+            self._stops = self._bank.stops(request.events)
+        self._ctl[CTL_FIRED_SAMPLE] = -1.0
+        self._ctl[CTL_ENDED] = 0.0
+        self._fired = None
+        self._streaming = True
+        status = self.moves.begin(
+            start, speed, self._samples, request.duration_s, silence_s=request.timeout_s
+        )
+        return MotionStream(
+            status,
+            request,
+            start,
+            self.moves,
+            send=self._command,
+            end=lambda: self.stop_move("host_request"),
+            clock=lambda: self._samples,
+            sample_rate_Hz=self.sample_rate_Hz,
+        )
+
+    def _command(self, command: tuple[str, tuple[float, float]]) -> None:
+        lost = self.command_loss_from is not None and self._samples >= self.command_loss_from
+        if not lost:
+            self.xy.command(*command)
 
     def stop_move(self, reason: str) -> None:
         """A stop from the host reaches the stage after the link latency; the device's
@@ -488,6 +552,13 @@ class SimulatedRig(RigBase):
             for k in self.cam.due(t0, n)
         )
 
+
+#: How a streamed trajectory's end (``WHY_*`` of the stage) ends its move.
+_STREAM_ENDS: dict[int, tuple[MoveOutcome, str | None]] = {
+    WHY_DURATION: ("arrived", "duration"),
+    WHY_TRAVEL: ("aborted", "travel"),
+    WHY_SILENCE: ("aborted", "silence"),
+}
 
 _EMPTY_BANK = DetectorBank([], SAMPLE_RATE_HZ, force_limit=1.0, fault_stall=1.0)
 _NO_STOPS = np.zeros(2, dtype=np.int8)

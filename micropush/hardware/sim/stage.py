@@ -8,7 +8,11 @@ piezo stage with a capacitive sensor):
     The trajectory generator's output: a straight line in the plane from where the
     stage is commanded to be to the target, with a trapezoidal speed profile (it speeds
     up and slows down at ``acceleration_m_per_s2``, and lands exactly on the target). A
-    stop makes it slow down at the same rate from where it is.
+    stop makes it slow down at the same rate from where it is. A streamed move
+    (:meth:`XYStage.stream`) instead follows a commanded velocity, or a commanded point,
+    each axis changing its velocity by at most its own acceleration per sample, the
+    speed never above the stream's bound; it ends at its duration, on a stop, on
+    leaving its travel box, or when no command came for its timeout.
 ``steps``
     The setpoint counted in motor steps: floored to a multiple of the axis resolution
     measured from 0 (a resolution of 0 disables it).
@@ -44,6 +48,10 @@ from micropush.errors import HardwareError, SafetyViolation
 __all__ = [
     "ARRIVED",
     "STOPPED",
+    "WHY_DURATION",
+    "WHY_NONE",
+    "WHY_SILENCE",
+    "WHY_TRAVEL",
     "StageAxisParams",
     "StageBlock",
     "XYStage",
@@ -54,14 +62,48 @@ FloatArray = npt.NDArray[np.float64]
 
 #: How a trajectory ended, as :func:`stage_sample` reports it.
 ARRIVED, STOPPED = 1, 2
+#: Why a streamed trajectory ended (``traj[_WHY]``): stopped by the host, its duration,
+#: it left its travel box, no command for its timeout.
+WHY_NONE, WHY_DURATION, WHY_TRAVEL, WHY_SILENCE = 0, 1, 2, 3
 
 # Tolerance, in steps, of the step-counting floor: a position that is an exact multiple
 # of the resolution counts as that step despite the rounding of the division.
 _STEP_TOLERANCE = 1e-9
 
 # trajectory state: moving, start x/y, target x/y, distance, speed, acceleration, path
-# position, path speed, stopping
-_MOVING, _SX, _SY, _TX, _TY, _DIST, _VMAX, _ACC, _S, _V, _STOPPING = range(11)
+# position, path speed, stopping; a stream's: streaming, velocity x/y, command x/y, command
+# mode (0 velocity, 1 point), samples since the last command, timeout and samples left
+# (samples), box (x min, x max, y min, y max), why it ended, the x and y accelerations
+(
+    _MOVING,
+    _SX,
+    _SY,
+    _TX,
+    _TY,
+    _DIST,
+    _VMAX,
+    _ACC,
+    _S,
+    _V,
+    _STOPPING,
+    _STREAM,
+    _VX,
+    _VY,
+    _CX,
+    _CY,
+    _CMODE,
+    _SILENT,
+    _TIMEOUT,
+    _LEFT,
+    _BX0,
+    _BX1,
+    _BY0,
+    _BY1,
+    _WHY,
+    _ACCX,
+    _ACCY,
+) = range(27)
+_TRAJ_SLOTS = 27
 # axis state: setpoint, steps, play, actual, reported
 _SET, _STEPS, _PLAY, _ACT, _REP = range(5)
 # axis parameters: resolution, half backlash, servo coefficient per sample, readout
@@ -75,6 +117,80 @@ def _quantise(x, res):
     return math.floor(x / res + _STEP_TOLERANCE) * res
 
 
+@njit(cache=True, inline="always")
+def _stream_sample(traj, ax, dt, stop):
+    """One sample of a streamed trajectory: each axis' setpoint velocity turns towards
+    the command by at most its own acceleration x ``dt``; returns :data:`STOPPED` on the
+    sample it ends."""
+    if stop:
+        traj[_STOPPING] = 1.0
+    traj[_SILENT] += 1.0
+    traj[_LEFT] -= 1.0
+    if traj[_STOPPING] == 0.0:
+        if traj[_SILENT] > traj[_TIMEOUT]:
+            traj[_STOPPING] = 1.0
+            traj[_WHY] = WHY_SILENCE
+        elif traj[_LEFT] < 0.0:
+            traj[_STOPPING] = 1.0
+            traj[_WHY] = WHY_DURATION
+    a = traj[_ACC]
+    vmax = traj[_VMAX]
+    x = ax[0, _SET]
+    y = ax[1, _SET]
+    wx = 0.0
+    wy = 0.0
+    if traj[_STOPPING] == 0.0:
+        if traj[_CMODE] == 0.0:
+            wx = traj[_CX]
+            wy = traj[_CY]
+            w = math.hypot(wx, wy)
+            if w > vmax:
+                wx *= vmax / w
+                wy *= vmax / w
+        else:
+            ex = traj[_CX] - x
+            ey = traj[_CY] - y
+            d = math.hypot(ex, ey)
+            if d > 0.0:
+                h = 0.5 * a * dt
+                w = min(vmax, math.sqrt(h * h + 2.0 * a * d) - h)
+                wx = ex / d * w
+                wy = ey / d * w
+    ux = traj[_ACCX] * dt
+    uy = traj[_ACCY] * dt
+    vx = traj[_VX] + min(max(wx - traj[_VX], -ux), ux)
+    vy = traj[_VY] + min(max(wy - traj[_VY], -uy), uy)
+    nx = x + vx * dt
+    ny = y + vy * dt
+    if traj[_CMODE] == 1.0 and traj[_STOPPING] == 0.0:
+        ex = traj[_CX] - x
+        ey = traj[_CY] - y
+        if (traj[_CX] - nx) * ex + (traj[_CY] - ny) * ey <= 0.0 and (math.hypot(vx, vy) <= a * dt):
+            nx = traj[_CX]
+            ny = traj[_CY]
+            vx = 0.0
+            vy = 0.0
+    ended = 0
+    if not (traj[_BX0] <= nx <= traj[_BX1] and traj[_BY0] <= ny <= traj[_BY1]):
+        nx = min(max(nx, traj[_BX0]), traj[_BX1])
+        ny = min(max(ny, traj[_BY0]), traj[_BY1])
+        vx = 0.0
+        vy = 0.0
+        traj[_WHY] = WHY_TRAVEL
+        ended = STOPPED
+    elif traj[_STOPPING] == 1.0 and vx == 0.0 and vy == 0.0:
+        ended = STOPPED
+    ax[0, _SET] = nx
+    ax[1, _SET] = ny
+    traj[_VX] = vx
+    traj[_VY] = vy
+    if ended:
+        traj[_MOVING] = 0.0
+        traj[_STOPPING] = 0.0
+        traj[_STREAM] = 0.0
+    return ended
+
+
 @njit(cache=True)
 def stage_sample(traj, ax, ap, dt, stop):
     """Advance the stage by one sample of ``dt`` s; ``stop`` starts slowing down.
@@ -84,7 +200,9 @@ def stage_sample(traj, ax, ap, dt, stop):
     arrays of :class:`XYStage`.
     """
     ended = 0
-    if traj[_MOVING] == 1.0:
+    if traj[_MOVING] == 1.0 and traj[_STREAM] == 1.0:
+        ended = _stream_sample(traj, ax, dt, stop)
+    elif traj[_MOVING] == 1.0:
         if stop:
             traj[_STOPPING] = 1.0
         v = traj[_V]
@@ -239,7 +357,7 @@ class XYStage:
         self.dt = float(dt)
         for name, p, v in zip("xy", self.axes, start_xy, strict=True):
             self._check_travel(name, p, float(v))
-        self.traj = np.zeros(11)
+        self.traj = np.zeros(_TRAJ_SLOTS)
         self.ax = np.zeros((2, 5))
         self.ap = np.zeros((2, 4))
         for i, p in enumerate(self.axes):
@@ -329,6 +447,69 @@ class XYStage:
         if dist >= speed * ramp:
             return dist / speed + ramp
         return 2.0 * math.sqrt(dist / acc)
+
+    def stream(
+        self,
+        max_speed_m_per_s: float,
+        box: tuple[float, float, float, float],
+        duration_s: float,
+        timeout_s: float,
+    ) -> None:
+        """Start a streamed move from where the setpoint is, at rest until a command
+        (:meth:`command`), replacing any move under way (see the module docstring).
+
+        Args:
+            max_speed_m_per_s: the stream's speed bound, m/s (at most each axis' own).
+            box: its travel box (x min, x max, y min, y max), m, within the travel.
+            duration_s: how long it runs at most, s.
+            timeout_s: the longest it goes without a command, s.
+
+        Raises:
+            SafetyViolation: the box reaches outside the travel of an axis.
+            HardwareError: the speed is not finite and positive, or beyond an axis'.
+        """
+        for name, p, lo, hi in zip("xy", self.axes, box[0::2], box[1::2], strict=True):
+            self._check_travel(name, p, float(lo))
+            self._check_travel(name, p, float(hi))
+        fastest = min(p.max_speed_m_per_s for p in self.axes)
+        if not (math.isfinite(max_speed_m_per_s) and 0.0 < max_speed_m_per_s <= fastest):
+            raise HardwareError(
+                f"stage: a stream's speed bound must be in (0, {fastest * 1e3:g}] mm/s, "
+                f"got {max_speed_m_per_s * 1e3:g} mm/s"
+            )
+        self.stop_at = -1
+        self.traj[:] = 0.0
+        self.traj[_MOVING] = 1.0
+        self.traj[_STREAM] = 1.0
+        self.traj[_VMAX] = float(max_speed_m_per_s)
+        self.traj[_ACC] = min(p.acceleration_m_per_s2 for p in self.axes)
+        self.traj[_ACCX] = self.axes[0].acceleration_m_per_s2
+        self.traj[_ACCY] = self.axes[1].acceleration_m_per_s2
+        self.traj[_TIMEOUT] = math.floor(timeout_s / self.dt + 1e-9)
+        self.traj[_LEFT] = math.floor(duration_s / self.dt + 1e-9)
+        self.traj[_BX0], self.traj[_BX1], self.traj[_BY0], self.traj[_BY1] = box
+        x, y = self.setpoint
+        self.traj[_CX], self.traj[_CY] = x, y
+        self.traj[_CMODE] = 1.0
+
+    def command(self, mode: str, value: tuple[float, float]) -> None:
+        """A streamed move's command from the next sample on: ``velocity`` (m/s) or
+        ``setpoint`` (m); it resets the stream's silence."""
+        if self.traj[_STREAM] != 1.0:
+            return
+        self.traj[_CMODE] = 0.0 if mode == "velocity" else 1.0
+        self.traj[_CX], self.traj[_CY] = float(value[0]), float(value[1])
+        self.traj[_SILENT] = 0.0
+
+    @property
+    def streaming(self) -> bool:
+        """Whether a streamed move is under way."""
+        return bool(self.traj[_MOVING] == 1.0 and self.traj[_STREAM] == 1.0)
+
+    @property
+    def why(self) -> int:
+        """Why the last streamed move ended (``WHY_*``)."""
+        return int(self.traj[_WHY])
 
     def stop(self, at_sample: int) -> None:
         """Slow down to a stop from global sample ``at_sample`` on (an earlier stop stays)."""

@@ -32,10 +32,12 @@ from micropush.hardware.rt import (
     Setpoint,
     Status,
     Stop,
+    StreamMove,
     Tare,
     TareAck,
     TargetHeartbeat,
     TelemetrySample,
+    Velocity,
     VisionPose,
     database,
     encode,
@@ -47,6 +49,7 @@ from micropush.hardware.rt import (
 )
 
 MOVE = GuardedMove(7, (1e-3, -2e-3), 2e-4, frozenset({"contact"}), 5e-6)
+STREAM = StreamMove(5, (100e-6, 50e-6), 0.05, 2.0, 2e-4, frozenset({"contact"}), 5e-6)
 TELEMETRY = TelemetrySample(100, 1e-6, (1e-3, 2e-3), 1e-8)
 
 #: One message of each kind, with unremarkable values.
@@ -57,6 +60,8 @@ EXAMPLES: list[RtMessage] = [
     MOVE,
     GuardedMoveAck(7, "accepted", 1000),
     Setpoint(42, (1e-4, -1e-4)),
+    STREAM,
+    Velocity(43, (2e-4, -1.5e-4)),
     Tare(3e-7, 5e-8),
     TareAck("accepted", 2000),
     ParamSet("force_limit", float(np.float32(2e-5))),  # float32 on the wire
@@ -147,6 +152,50 @@ SIGNALS: dict[tuple[str, str], tuple[Setter, Place]] = {
     ("Setpoint", "target_y"): (
         lambda v: Setpoint(1, (0.0, v)),
         ("target_xy_m", 1),
+    ),
+    ("StreamBounds", "move_id"): (
+        lambda v: _set(STREAM, move_id=int(v)),
+        ("move_id", None),
+    ),
+    ("StreamBounds", "reach_x"): (
+        lambda v: _set(STREAM, reach_xy_m=(v, 0.0)),
+        ("reach_xy_m", 0),
+    ),
+    ("StreamBounds", "reach_y"): (
+        lambda v: _set(STREAM, reach_xy_m=(0.0, v)),
+        ("reach_xy_m", 1),
+    ),
+    ("StreamBounds", "timeout"): (
+        lambda v: _set(STREAM, timeout_s=v),
+        ("timeout_s", None),
+    ),
+    ("StreamBounds", "duration"): (
+        lambda v: _set(STREAM, duration_s=v),
+        ("duration_s", None),
+    ),
+    ("StreamGo", "move_id"): (
+        lambda v: _set(STREAM, move_id=int(v)),
+        ("move_id", None),
+    ),
+    ("StreamGo", "max_speed"): (
+        lambda v: _set(STREAM, max_speed_m_per_s=v),
+        ("max_speed_m_per_s", None),
+    ),
+    ("StreamGo", "max_force"): (
+        lambda v: _set(STREAM, max_force_N=v),
+        ("max_force_N", None),
+    ),
+    ("Velocity", "counter"): (
+        lambda v: Velocity(int(v), (0.0, 0.0)),
+        ("counter", None),
+    ),
+    ("Velocity", "vx"): (
+        lambda v: Velocity(1, (v, 0.0)),
+        ("velocity_xy_m_per_s", 0),
+    ),
+    ("Velocity", "vy"): (
+        lambda v: Velocity(1, (0.0, v)),
+        ("velocity_xy_m_per_s", 1),
     ),
     ("Tare", "offset"): (lambda v: Tare(v, 1e-8), ("offset_N", None)),
     ("Tare", "noise"): (lambda v: Tare(0.0, v), ("noise_N", None)),
@@ -246,7 +295,7 @@ def _step(message: str, signal: str) -> float:
 def _limits(message: str, signal: str) -> tuple[float, float]:
     s = database().get_message_by_name(message).get_signal_by_name(signal)
     low = float(s.minimum)
-    if (message, signal) == ("GuardedMoveGo", "max_force"):
+    if (message, signal) in (("GuardedMoveGo", "max_force"), ("StreamGo", "max_force")):
         low = float(s.scale)  # 0 on the wire means none
     return low, float(s.maximum)
 
@@ -407,6 +456,29 @@ def test_a_go_without_its_target_is_a_pairing_error() -> None:
     assert decoder.decode(go) == MOVE
     with pytest.raises(CanPairingError):
         decoder.decode(go)  # a target starts one move only
+
+
+def test_a_stream_go_without_its_bounds_is_a_pairing_error() -> None:
+    bounds, go = encode(STREAM)
+    decoder = Decoder()
+    with pytest.raises(CanPairingError, match="StreamGo of move 5"):
+        decoder.decode(go)
+    assert decoder.decode(bounds) is None and decoder.pending == 1
+    assert decoder.decode(go) == STREAM and decoder.pending == 0
+    target, _ = encode(MOVE)
+    assert decoder.decode(bounds) is None
+    with pytest.raises(CanPairingError, match="GuardedMoveGo"):
+        decoder.decode(encode(MOVE)[1])  # a move's halves never pair with a stream's
+    assert decoder.decode(target) is None and decoder.decode(go) == STREAM
+
+
+def test_a_stream_carries_its_until_set_and_no_max_force_as_zero() -> None:
+    plain = dataclasses.replace(STREAM, until=frozenset({"obstacle", "pressed"}), max_force_N=None)
+    decoded = _round_trip(plain)
+    assert decoded == plain
+    _, go = encode(plain)
+    values = database().get_message_by_name("StreamGo").decode(go.data)
+    assert values["max_force"] == 0 and values["until_obstacle"] == 1
 
 
 # ---------------------------------------------------------------- malformed frames

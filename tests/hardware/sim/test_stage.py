@@ -18,6 +18,9 @@ from micropush.errors import HardwareError, SafetyViolation
 from micropush.hardware.sim.stage import (
     ARRIVED,
     STOPPED,
+    WHY_DURATION,
+    WHY_SILENCE,
+    WHY_TRAVEL,
     StageAxisParams,
     StageBlock,
     XYStage,
@@ -684,3 +687,90 @@ def test_axis_params_defaults_are_the_paper_stage() -> None:
     assert p.resolution_m == 0.6e-6 and p.backlash_m == 7e-6
     assert p.readout == "steps"
     StageAxisParams(resolution_m=0.0, backlash_m=0.0, readout="sensor")  # both allowed
+
+
+# ---------------------------------------------------------------------- streamed moves
+
+SLOW_X = StageAxisParams(resolution_m=0.0, backlash_m=0.0, acceleration_m_per_s2=0.02)
+FAST_Y = StageAxisParams(resolution_m=0.0, backlash_m=0.0, acceleration_m_per_s2=1.0)
+BOX = (-1e-3, 1e-3, -1e-3, 1e-3)
+
+
+def streaming(x: StageAxisParams = SLOW_X, y: StageAxisParams = FAST_Y) -> XYStage:
+    stage = XYStage(x, y, (0.0, 0.0), DT)
+    stage.stream(1e-3, BOX, 10.0, 0.05)
+    return stage
+
+
+def test_a_stream_turns_each_axis_at_its_own_acceleration() -> None:
+    stage = streaming()
+    v = 0.2e-3
+    stage.command("velocity", (v, v))
+    first = stage.step(200)  # 20 ms: both axes at speed (x needs 10 ms, y 0.2 ms)
+    assert np.diff(first.setpoint[-50:], axis=0) / DT == pytest.approx(
+        np.tile([v, v], (49, 1)), rel=1e-9
+    )
+    stage.command("velocity", (v, -v))
+    turn = stage.step(100)
+    vy = np.diff(np.vstack([first.setpoint[-1:], turn.setpoint]), axis=0)[:, 1] / DT
+    vx = np.diff(np.vstack([first.setpoint[-1:], turn.setpoint]), axis=0)[:, 0] / DT
+    # y reverses 2v at 1 m/s**2: in 2v / a = 0.4 ms, never faster; x runs on
+    reversal = int(np.argmax(vy <= -v + 1e-12)) + 1
+    assert reversal == math.ceil(2 * v / 1.0 / DT - 1e-9)
+    assert np.all(np.abs(np.diff(vy)) <= 1.0 * DT + 1e-15)
+    assert vx == pytest.approx(np.full_like(vx, v), rel=1e-9)
+    assert stage.streaming and turn.ended == 0
+
+
+def test_a_stream_never_exceeds_its_speed_bound() -> None:
+    stage = XYStage(FAST_Y, FAST_Y, (0.0, 0.0), DT)
+    stage.stream(0.3e-3, BOX, 10.0, 0.05)
+    stage.command("velocity", (1e-3, 1e-3))
+    blk = stage.step(100)
+    speed = np.hypot(*np.diff(blk.setpoint, axis=0).T) / DT
+    assert speed.max() == pytest.approx(0.3e-3, rel=1e-9)
+
+
+def test_a_streamed_setpoint_is_reached_and_held() -> None:
+    stage = XYStage(FAST_Y, FAST_Y, (0.0, 0.0), DT)
+    stage.stream(1e-3, BOX, 10.0, 0.5)
+    stage.command("setpoint", (30e-6, -40e-6))
+    blk = stage.step(1000)
+    assert blk.setpoint[-1] == pytest.approx((30e-6, -40e-6), abs=1e-15)
+    speed = np.hypot(*np.diff(blk.setpoint, axis=0).T) / DT
+    assert speed.max() <= 1e-3 * (1 + 1e-9)
+    assert stage.streaming  # holding the point, still under way
+
+
+def test_a_stream_ends_on_the_sample_its_box_is_reached() -> None:
+    stage = XYStage(FAST_Y, FAST_Y, (0.0, 0.0), DT)
+    stage.stream(1e-3, (-1e-3, 1e-3, -10e-6, 10e-6), 10.0, 0.5)
+    stage.command("velocity", (0.0, 1e-3))
+    blk = stage.step(400)
+    assert blk.ended == STOPPED and stage.why == WHY_TRAVEL and not stage.streaming
+    assert blk.setpoint[:, 1].max() == pytest.approx(10e-6, abs=1e-15)
+    assert blk.setpoint[blk.end_sample :, 1] == pytest.approx(10e-6, abs=1e-15)
+
+
+def test_a_silent_stream_slows_to_rest_after_its_timeout() -> None:
+    stage = streaming(FAST_Y, FAST_Y)
+    stage.command("velocity", (0.0, 0.5e-3))
+    blk = stage.step(1000)
+    # 0.05 s = 500 samples after the command, then 0.5 ms of braking at 1 m/s**2
+    assert blk.ended == STOPPED and stage.why == WHY_SILENCE
+    assert blk.end_sample == 500 + math.ceil(0.5e-3 / 1.0 / DT - 1e-9)
+
+
+def test_a_stream_ends_at_its_duration() -> None:
+    stage = XYStage(FAST_Y, FAST_Y, (0.0, 0.0), DT)
+    stage.stream(1e-3, BOX, 0.02, 0.5)
+    blk = stage.step(400)
+    assert blk.ended == STOPPED and stage.why == WHY_DURATION and blk.end_sample == 200
+
+
+def test_a_stream_outside_the_travel_or_too_fast_is_refused() -> None:
+    stage = XYStage(FAST_Y, FAST_Y, (0.0, 0.0), DT)
+    with pytest.raises(SafetyViolation, match="outside the travel"):
+        stage.stream(1e-3, (-6e-3, 1e-3, -1e-3, 1e-3), 1.0, 0.1)
+    with pytest.raises(HardwareError, match="speed bound"):
+        stage.stream(3e-3, BOX, 1.0, 0.1)
