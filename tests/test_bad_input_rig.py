@@ -142,7 +142,8 @@ def test_an_experiment_needing_a_camera_the_profile_lacks(
     n = line_of(experiment, "goal:")
     expected = (
         f"{experiment}:{n + 1}:3: goal: the goal (judged on the camera's pose estimate) needs "
-        "the 'camera' capability; profile 'nocam' (simulated) has only: device_guard, force, stage"
+        "the 'camera' capability; profile 'nocam' (simulated) has only: device_guard, force, "
+        "stage, streaming"
     )
     assert validated == ran == [expected]
     # the same experiment on a profile given on the command line is checked against it

@@ -35,6 +35,7 @@ from micropush.signals.detectors import (
     LEVEL,
     RATIO,
     THRESHOLD,
+    TOUCH_STATE,
     Detector,
     FaultDetector,
     PressDetector,
@@ -65,8 +66,6 @@ SIGNAL_ZEROED, SIGNAL_TARED, SIGNAL_RAW = 0, 1, 2
 #: move that waits for it, or, a safety event, it stops the stage whatever it does.
 ENDS_MOVE, SAFETY = 1, 2
 
-#: The most kernel parameters of any detector kind (the envelope's).
-_MAX_PARAMS = 39
 #: The drift tracking's band is at least this many times the gate's noise.
 GATE_K_SIGMA = 4.0
 #: How long a zero must last without drift tracking, for the detectors' levels: a push, s.
@@ -88,61 +87,19 @@ def force_rate(
 def _detect_one(code, xs, ts, st, p):
     """One call of the kernel ``code`` on the one-sample arrays xs, ts: (k, value, aux)."""
     if code == LEVEL:
-        k, v = _level_run(xs, st, p[0], p[1], p[2], p[3], p[4] != 0.0, p[5])
+        k, v = _level_run(xs, st, p)
     elif code == RATIO:
-        k, v = _ratio_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5] != 0.0, p[6], p[7], p[8])
+        k, v = _ratio_run(xs, st, p)
     elif code == ENVELOPE:
-        k, v = _envelope_run(
-            xs,
-            st,
-            p[0],
-            p[1],
-            p[2],
-            p[3],
-            p[4],
-            p[5],
-            p[6],
-            p[7],
-            p[8],
-            p[9],
-            p[10],
-            p[11],
-            p[12],
-            p[13],
-            p[14],
-            p[15],
-            p[16],
-            p[17],
-            p[18],
-            p[19],
-            p[20],
-            p[21],
-            p[22],
-            p[23],
-            p[24],
-            p[25],
-            p[26],
-            p[27],
-            p[28],
-            p[29],
-            p[30],
-            p[31],
-            p[32],
-            p[33],
-            p[34],
-            p[35],
-            p[36],
-            p[37],
-            p[38],
-        )
+        k, v = _envelope_run(xs, st, p)
     elif code == CUSUM:
-        k, v = _cusum_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])
+        k, v = _cusum_run(xs, st, p)
     elif code == BREAK_AWAY:
-        k, v = _break_run(xs, st, p[0], p[1], p[2], p[3], p[4], p[5], p[6])
+        k, v = _break_run(xs, st, p)
     elif code == THRESHOLD:
-        k, v = _threshold_run(xs, st, p[0], p[1])
+        k, v = _threshold_run(xs, st, p)
     elif code == FAULT:
-        k, v, kind = _fault_run(ts, xs, st, int(p[0]), p[1])
+        k, v, kind = _fault_run(ts, xs, st, p)
         return k, v, kind
     else:
         k, v = -1, 0.0
@@ -164,7 +121,8 @@ def bank_sample(v, t, zs, zp, codes, params, states, sig, xs, ts, out, n_out, k)
         touching = False
         for j in range(codes.shape[0]):
             c = codes[j]
-            if (c == LEVEL or c == ENVELOPE or c == BREAK_AWAY) and states[j, 1] != 0.0:  # noqa: SIM109
+            touches = c in (LEVEL, ENVELOPE, BREAK_AWAY)
+            if touches and states[j, TOUCH_STATE.in_contact] != 0.0:
                 touching = True
                 break
         if not touching:
@@ -234,9 +192,9 @@ class DetectorBank:
         self.signals = np.array(
             [SIGNAL_ZEROED] * (len(detectors) + 1) + [SIGNAL_TARED, SIGNAL_RAW], dtype=np.int64
         )
-        self.params = np.zeros((n, _MAX_PARAMS))
+        self.params = np.zeros((n, max(len(d.params) for d in self.detectors)))
         for j, d in enumerate(self.detectors):
-            self.params[j, : len(d.params)] = [float(p) for p in d.params]
+            self.params[j, : len(d.params)] = d.params
         self.states = np.zeros((n, max(len(d.state) for d in self.detectors)))
         for j, d in enumerate(self.detectors):
             d.adopt_state(self.states[j])
@@ -295,7 +253,7 @@ class DetectorBank:
     def _adapt(self) -> None:
         for j, d in enumerate(self.detectors):
             d.adapt(self.context)
-            self.params[j, : len(d.params)] = [float(p) for p in d.params]
+            self.params[j, : len(d.params)] = d.params
 
     def stops(self, until: Collection[str]) -> np.ndarray:
         """Per detector, what its event does to the stage while a move waits for

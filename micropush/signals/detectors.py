@@ -39,10 +39,12 @@ meanwhile), since the break-away peak that follows every contact is not an obsta
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 from numpy.typing import ArrayLike
 
@@ -54,6 +56,47 @@ from micropush.spec.detectors import DETECTOR_SPECS
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).
 LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
+
+
+def slots(name: str, fields: str) -> Any:
+    """A table of named slots: a named tuple whose field ``f`` holds the index of slot
+    ``f`` (``slots("S", "a b").b == 1``). A kernel reads its state and its parameters
+    by these names (numba compiles a global named tuple as constants), and the Python
+    side builds the parameters by name through the same table (:func:`pack`), so no slot
+    number is written anywhere else."""
+    names = fields.split()
+    return namedtuple(name, names)(*range(len(names)))  # type: ignore[misc]  # built from the names
+
+
+def pack(table: Any, **values: float) -> npt.NDArray[np.float64]:
+    """The parameter array of a kernel whose slots ``table`` names, from one value per
+    slot name (booleans as 0/1). Raises TypeError for a name missing or unknown."""
+    names = tuple(table._fields)
+    missing = sorted(set(names) - set(values))
+    unknown = sorted(set(values) - set(names))
+    if missing or unknown:
+        raise TypeError(
+            f"{type(table).__name__}: missing {', '.join(missing) or 'none'}, "
+            f"unknown {', '.join(unknown) or 'none'}"
+        )
+    return np.array([float(values[n]) for n in names], dtype=np.float64)
+
+
+def _extends(table: Any, base: Any) -> Any:
+    """``table``, checked to keep each slot of ``base`` where ``base`` has it (the shared
+    helpers below read those slots by ``base``'s names)."""
+    for name, index in zip(base._fields, base, strict=True):
+        if not name.startswith("own_") and getattr(table, name) != index:
+            raise AssertionError(f"{type(table).__name__}.{name} is not at slot {index}")
+    return table
+
+
+#: The state the contact hysteresis (:func:`_touch`) and its filter (:func:`_filter`)
+#: share, at the front of the level, envelope and break-away kernels' states.
+TOUCH_STATE = slots("TouchState", "fast in_contact release started")
+#: The state of the fast/slow low-passes (:func:`_fast_slow`) of the ratio and CUSUM
+#: kernels (``own_*``: a slot of the kernel's own).
+FAST_SLOW_STATE = slots("FastSlowState", "fast slow own_2 above own_4 started")
 
 
 def _check(name: str, field: str, ok: bool, message: str) -> None:
@@ -69,324 +112,414 @@ def _change_noise(a: float, noise: float) -> float:
 
 @njit(cache=True, inline="always")
 def _fast_slow(st, v, a_fast, a_slow, a_pre, arm_n, floor):
-    """One sample of the fast and slow low-passes (st[0], st[1]) and of the count of
-    samples above ``floor`` (st[3]); st[5] marks a started filter. While disarmed the
-    mean settles faster (``a_pre``), so it is the new level when the detector arms."""
-    if st[5] == 0.0:
-        st[0] = v
-        st[1] = v
-        st[5] = 1.0
-    st[0] += a_fast * (v - st[0])
-    st[1] += (a_slow if st[3] >= arm_n else a_pre) * (v - st[1])
-    if st[0] > floor:
-        st[3] += 1.0
+    """One sample of the fast and slow low-passes and of the count of samples above
+    ``floor`` (:data:`FAST_SLOW_STATE`). While disarmed the mean settles faster
+    (``a_pre``), so it is the new level when the detector arms."""
+    S = FAST_SLOW_STATE
+    if st[S.started] == 0.0:
+        st[S.fast] = v
+        st[S.slow] = v
+        st[S.started] = 1.0
+    st[S.fast] += a_fast * (v - st[S.fast])
+    st[S.slow] += (a_slow if st[S.above] >= arm_n else a_pre) * (v - st[S.slow])
+    if st[S.fast] > floor:
+        st[S.above] += 1.0
     else:
-        st[3] = 0.0
+        st[S.above] = 0.0
+
+
+#: The ratio kernel's state and parameters.
+RATIO_STATE = _extends(
+    slots("RatioState", "fast slow armed above refractory started"), FAST_SLOW_STATE
+)
+RATIO_PARAMS = slots("RatioParams", "a_fast a_slow a_pre ratio floor rising arm_n refr_n rearm")
 
 
 @njit(cache=True)
-def _ratio_run(x, st, a_fast, a_slow, a_pre, ratio, floor, rising, arm_n, refr_n, rearm):
-    # st: fast, slow, armed(0/1), above_floor_count, refractory_left, started(0/1)
+def _ratio_run(x, st, p):
+    S, P = RATIO_STATE, RATIO_PARAMS
+    a_fast, a_slow, a_pre = p[P.a_fast], p[P.a_slow], p[P.a_pre]
+    ratio, floor, rising = p[P.ratio], p[P.floor], p[P.rising] != 0.0
+    arm_n, refr_n, rearm = p[P.arm_n], p[P.refr_n], p[P.rearm]
     for i in range(x.shape[0]):
         _fast_slow(st, x[i], a_fast, a_slow, a_pre, arm_n, floor)
-        ref = max(st[1], floor)
-        if st[4] > 0.0:
-            st[4] -= 1.0
+        ref = max(st[S.slow], floor)
+        if st[S.refractory] > 0.0:
+            st[S.refractory] -= 1.0
             continue
-        if st[3] < arm_n:
+        if st[S.above] < arm_n:
             continue
         if rising:
-            r = st[0] / ref
-            if st[2] == 1.0:
+            r = st[S.fast] / ref
+            if st[S.armed] == 1.0:
                 if r > ratio:
-                    st[2] = 0.0
-                    st[4] = refr_n
+                    st[S.armed] = 0.0
+                    st[S.refractory] = refr_n
                     return i, r
             elif r < ratio * rearm:
-                st[2] = 1.0
+                st[S.armed] = 1.0
         else:
-            r = st[0] / ref
-            if st[2] == 1.0:
+            r = st[S.fast] / ref
+            if st[S.armed] == 1.0:
                 if r < 1.0 / ratio:
-                    st[2] = 0.0
-                    st[4] = refr_n
+                    st[S.armed] = 0.0
+                    st[S.refractory] = refr_n
                     return i, r
             elif r > rearm / ratio:
-                st[2] = 1.0
+                st[S.armed] = 1.0
     return -1, 0.0
 
 
 @njit(cache=True, inline="always")
 def _touch(st, f, on, off, hold_n, zk, ic):
-    """One sample of the contact state: st[1] in contact (0/1), st[2] the release count,
-    st[ic] the samples since the touch. Returns 1 at a touch, -1 at a release, 0
+    """One sample of the contact state (:data:`TOUCH_STATE`: in contact, 0/1, and the
+    release count; slot ``ic`` the samples since the touch). Returns 1 at a touch, -1 at
+    a release, 0
     otherwise. The count rises while the force is below ``off``, falls back while it is
     between ``off`` and ``on`` and restarts when it passes ``on``: noise about ``off``
     slows a release down without undoing it. While in contact nothing can track the
     zero's drift, so both levels rise by ``zk`` x sqrt(samples since the touch)."""
-    if st[1] == 0.0:
+    S = TOUCH_STATE
+    if st[S.in_contact] == 0.0:
         if f > on:
-            st[1] = 1.0
-            st[2] = 0.0
+            st[S.in_contact] = 1.0
+            st[S.release] = 0.0
             st[ic] = 0.0
             return 1
         return 0
     st[ic] += 1.0
     grow = zk * math.sqrt(st[ic])
     if f > on + grow:
-        st[2] = 0.0
+        st[S.release] = 0.0
     elif f < off + grow:
-        st[2] += 1.0
-        if st[2] > hold_n:
-            st[1] = 0.0
-            st[2] = 0.0
+        st[S.release] += 1.0
+        if st[S.release] > hold_n:
+            st[S.in_contact] = 0.0
+            st[S.release] = 0.0
             return -1
-    elif st[2] > 0.0:
-        st[2] -= 1.0
+    elif st[S.release] > 0.0:
+        st[S.release] -= 1.0
     return 0
 
 
 @njit(cache=True, inline="always")
 def _filter(st, v, a):
-    """One sample of the fast low-pass (st[0]); st[3] marks a started filter."""
-    if st[3] == 0.0:
-        st[0] = v
-        st[3] = 1.0
-    st[0] += a * (v - st[0])
-    return st[0]
+    """One sample of the fast low-pass (:data:`TOUCH_STATE`: fast, and started)."""
+    S = TOUCH_STATE
+    if st[S.started] == 0.0:
+        st[S.fast] = v
+        st[S.started] = 1.0
+    st[S.fast] += a * (v - st[S.fast])
+    return st[S.fast]
+
+
+#: The envelope kernel's state: the contact (:data:`TOUCH_STATE`); the running peak
+#: (while falling from a confirmed slip, the trough); the envelope of confirmed peaks;
+#: armed; samples above the reference; samples since the last slip; the mean interval
+#: between slips; slips seen; the mean force; samples since the touch (arming); the
+#: lagging force; samples in contact; the mean slip peak and the mean squared deviation
+#: of the peaks; samples of a calm plateau; the last fast force; the short and long mean
+#: change per sample; falling from a confirmed slip; the mean squared deviation of the
+#: slip intervals; samples above the stop level since the last slip; the mean slip
+#: drop; the last slip peak; the force averaged over a few slip intervals; the
+#: plateau's bar.
+ENVELOPE_STATE = _extends(
+    slots(
+        "EnvelopeState",
+        "fast in_contact release started peak envelope armed above since_slip interval "
+        "slips mean since_touch lag contact_n peak_mean peak_var calm_n last change_short "
+        "change_long falling interval_var stop_n drop_mean last_peak slow bar",
+    ),
+    TOUCH_STATE,
+)
+#: The envelope kernel's parameters (built by :meth:`EnvelopeDetector._params`).
+ENVELOPE_PARAMS = slots(
+    "EnvelopeParams",
+    "a on off hold_n drop drop_min decay a_mean margin offset "
+    "fire_n arm_n calm a_lag rise visible zk k_spread sustain_n a_vs "
+    "a_vl settle_n k_peak stop_intervals stop_cv stop_min_n stop_level stop_slips "
+    "stick_intervals stick_margin stop_drop stick_n peak_noise plateau_intervals "
+    "plateau_margin plateau_k plateau_slips noise_var plateau_min_n",
+)
+#: The slots a touch starts afresh at 0 (the peak, mean, lag, last force, slow average
+#: and bar start at the force instead).
+_ENVELOPE_CLEARED_AT_TOUCH = tuple(
+    getattr(ENVELOPE_STATE, name)
+    for name in (
+        "envelope",
+        "armed",
+        "above",
+        "since_slip",
+        "interval",
+        "slips",
+        "since_touch",
+        "peak_mean",
+        "peak_var",
+        "calm_n",
+        "change_short",
+        "change_long",
+        "falling",
+        "interval_var",
+        "stop_n",
+        "drop_mean",
+        "last_peak",
+    )
+)
 
 
 @njit(cache=True)
-def _envelope_run(
-    x,
-    st,
-    a,
-    on,
-    off,
-    hold_n,
-    drop,
-    drop_min,
-    decay,
-    a_mean,
-    margin,
-    offset,
-    fire_n,
-    arm_n,
-    calm,
-    a_lag,
-    rise,
-    visible,
-    zk,
-    k_spread,
-    sustain_n,
-    a_vs,
-    a_vl,
-    settle_n,
-    k_peak,
-    stop_intervals,
-    stop_cv,
-    stop_min_n,
-    stop_level,
-    stop_slips,
-    stick_intervals,
-    stick_margin,
-    stop_drop,
-    stick_n,
-    peak_noise,
-    plateau_intervals,
-    plateau_margin,
-    plateau_k,
-    plateau_slips,
-    noise_var,
-    plateau_min_n,
-):
-    # st: fast, in contact, release count, started, peak, envelope, armed, samples above
-    #     the reference, samples since the last slip, mean interval between slips, slips
-    #     seen, mean force, samples since the touch (arming), lagging force, samples in
-    #     contact, mean slip peak, mean squared deviation of the slip peaks, samples of a
-    #     calm plateau, last fast force, short and long mean change per sample, falling
-    #     from a confirmed slip (st[4] then follows the trough), mean squared deviation
-    #     of the slip intervals, samples above the stop level since the last slip, mean
-    #     slip drop, last slip peak, the force averaged over a few slip intervals, the
-    #     plateau's bar
+def _envelope_run(x, st, p):
+    S, P = ENVELOPE_STATE, ENVELOPE_PARAMS
+    a = p[P.a]
+    on = p[P.on]
+    off = p[P.off]
+    hold_n = p[P.hold_n]
+    drop = p[P.drop]
+    drop_min = p[P.drop_min]
+    decay = p[P.decay]
+    a_mean = p[P.a_mean]
+    margin = p[P.margin]
+    offset = p[P.offset]
+    fire_n = p[P.fire_n]
+    arm_n = p[P.arm_n]
+    calm = p[P.calm]
+    a_lag = p[P.a_lag]
+    rise = p[P.rise]
+    visible = p[P.visible]
+    zk = p[P.zk]
+    k_spread = p[P.k_spread]
+    sustain_n = p[P.sustain_n]
+    a_vs = p[P.a_vs]
+    a_vl = p[P.a_vl]
+    settle_n = p[P.settle_n]
+    k_peak = p[P.k_peak]
+    stop_intervals = p[P.stop_intervals]
+    stop_cv = p[P.stop_cv]
+    stop_min_n = p[P.stop_min_n]
+    stop_level = p[P.stop_level]
+    stop_slips = p[P.stop_slips]
+    stick_intervals = p[P.stick_intervals]
+    stick_margin = p[P.stick_margin]
+    stop_drop = p[P.stop_drop]
+    stick_n = p[P.stick_n]
+    peak_noise = p[P.peak_noise]
+    plateau_intervals = p[P.plateau_intervals]
+    plateau_margin = p[P.plateau_margin]
+    plateau_k = p[P.plateau_k]
+    plateau_slips = p[P.plateau_slips]
+    noise_var = p[P.noise_var]
+    plateau_min_n = p[P.plateau_min_n]
     for i in range(x.shape[0]):
         f = _filter(st, x[i], a)
-        change = _touch(st, f, on, off, hold_n, zk, 14)
+        change = _touch(st, f, on, off, hold_n, zk, S.contact_n)
         if change == 1:
-            st[4] = f
-            st[11] = f
-            st[13] = f
-            for j in (5, 6, 7, 8, 9, 10, 12, 15, 16, 17, 19, 20, 21, 22, 23, 24, 25):
+            st[S.peak] = f
+            st[S.mean] = f
+            st[S.lag] = f
+            for j in _ENVELOPE_CLEARED_AT_TOUCH:
                 st[j] = 0.0
-            st[18] = f
-            st[26] = f
-            st[27] = math.inf
-        if st[1] == 0.0:
+            st[S.last] = f
+            st[S.slow] = f
+            st[S.bar] = math.inf
+        if st[S.in_contact] == 0.0:
             continue
-        st[5] *= decay
-        st[8] += 1.0
-        st[12] += 1.0
-        st[11] += a_mean * (f - st[11])
-        st[13] += a_lag * (f - st[13])
-        change = abs(f - st[18])
-        st[18] = f
-        st[19] += a_vs * (change - st[19])
-        if st[19] >= calm * st[20]:
-            st[20] += a_vl * (change - st[20])
-        if st[21] != 0.0:
+        st[S.envelope] *= decay
+        st[S.since_slip] += 1.0
+        st[S.since_touch] += 1.0
+        st[S.mean] += a_mean * (f - st[S.mean])
+        st[S.lag] += a_lag * (f - st[S.lag])
+        change = abs(f - st[S.last])
+        st[S.last] = f
+        st[S.change_short] += a_vs * (change - st[S.change_short])
+        if st[S.change_short] >= calm * st[S.change_long]:
+            st[S.change_long] += a_vl * (change - st[S.change_long])
+        if st[S.falling] != 0.0:
             # one slip is one drop: follow it down until the force rises out of the noise
-            if f < st[4]:
-                st[4] = f
-            elif f - st[4] > drop_min:
-                st[21] = 0.0
-                st[24] += max(0.05, 1.0 / max(st[10], 1.0)) * (st[25] - st[4] - st[24])
-                st[4] = f
-        elif f > st[4]:
-            st[4] = f
-        elif st[4] - f > max(drop * st[4], drop_min):
-            st[21] = 1.0
-            st[25] = st[4]
-            if st[4] > st[5]:
-                st[5] = st[4]
-            st[6] = 1.0
-            st[10] += 1.0
-            if st[10] > 1.0:
-                w = max(0.05, 1.0 / (st[10] - 1.0))
-                gap = st[8] - st[9]
-                st[9] += w * gap
-                st[22] = 0.0 if st[10] == 2.0 else st[22] + w * (gap * gap - st[22])
-                if st[10] == 2.0:
-                    st[15] = st[4]
+            if f < st[S.peak]:
+                st[S.peak] = f
+            elif f - st[S.peak] > drop_min:
+                st[S.falling] = 0.0
+                st[S.drop_mean] += max(0.05, 1.0 / max(st[S.slips], 1.0)) * (
+                    st[S.last_peak] - st[S.peak] - st[S.drop_mean]
+                )
+                st[S.peak] = f
+        elif f > st[S.peak]:
+            st[S.peak] = f
+        elif st[S.peak] - f > max(drop * st[S.peak], drop_min):
+            st[S.falling] = 1.0
+            st[S.last_peak] = st[S.peak]
+            if st[S.peak] > st[S.envelope]:
+                st[S.envelope] = st[S.peak]
+            st[S.armed] = 1.0
+            st[S.slips] += 1.0
+            if st[S.slips] > 1.0:
+                w = max(0.05, 1.0 / (st[S.slips] - 1.0))
+                gap = st[S.since_slip] - st[S.interval]
+                st[S.interval] += w * gap
+                st[S.interval_var] = (
+                    0.0
+                    if st[S.slips] == 2.0
+                    else st[S.interval_var] + w * (gap * gap - st[S.interval_var])
+                )
+                if st[S.slips] == 2.0:
+                    st[S.peak_mean] = st[S.peak]
                 else:
-                    dev = st[4] - st[15]
-                    st[15] += w * dev
-                    st[16] += w * (dev * dev - st[16])
-            st[8] = 0.0
-            st[23] = 0.0
-            st[4] = f
+                    dev = st[S.peak] - st[S.peak_mean]
+                    st[S.peak_mean] += w * dev
+                    st[S.peak_var] += w * (dev * dev - st[S.peak_var])
+            st[S.since_slip] = 0.0
+            st[S.stop_n] = 0.0
+            st[S.peak] = f
         a_slow = 0.0
-        if plateau_intervals > 0.0 and st[9] > 0.0:
-            a_slow = 1.0 / (1.0 + plateau_intervals * st[9])
-            st[26] += a_slow * (f - st[26])
+        if plateau_intervals > 0.0 and st[S.interval] > 0.0:
+            a_slow = 1.0 / (1.0 + plateau_intervals * st[S.interval])
+            st[S.slow] += a_slow * (f - st[S.slow])
             # the bar (and whether the sensor shows stick-slip at all) as the stick-slip
             # left them, while the average is at or below the usual peak: a plateau's
             # own slips (the noise confirms some) and mean do not move it
-            if st[26] <= st[15]:
+            if st[S.slow] <= st[S.peak_mean]:
                 shows = (
-                    st[10] >= plateau_slips
-                    and st[9] >= max(plateau_min_n, 1.0)
-                    and st[24] >= stop_drop * st[15]
-                    and st[15] - st[11] >= 0.25 * st[24]
+                    st[S.slips] >= plateau_slips
+                    and st[S.interval] >= max(plateau_min_n, 1.0)
+                    and st[S.drop_mean] >= stop_drop * st[S.peak_mean]
+                    and st[S.peak_mean] - st[S.mean] >= 0.25 * st[S.drop_mean]
                 )
-                st[27] = max(st[5], st[15] + 2.0 * math.sqrt(st[16])) if shows else math.inf
+                st[S.bar] = (
+                    max(st[S.envelope], st[S.peak_mean] + 2.0 * math.sqrt(st[S.peak_var]))
+                    if shows
+                    else math.inf
+                )
         else:
-            st[26] = f
-            st[27] = math.inf
-        # st[12] counts the touch sample itself: st[12] - 1 samples of travel since
-        if st[6] == 0.0 and st[12] - 1.0 >= arm_n:
-            st[6] = 1.0
-        if st[6] == 0.0 or st[12] - 1.0 < settle_n:
-            st[7] = 0.0
-            st[17] = 0.0
+            st[S.slow] = f
+            st[S.bar] = math.inf
+        # since_touch counts the touch sample itself: since_touch - 1 samples of travel
+        if st[S.armed] == 0.0 and st[S.since_touch] - 1.0 >= arm_n:
+            st[S.armed] = 1.0
+        if st[S.armed] == 0.0 or st[S.since_touch] - 1.0 < settle_n:
+            st[S.above] = 0.0
+            st[S.calm_n] = 0.0
             continue
         # stopped stick-slip: the force's sample-to-sample variability has collapsed to
         # below ``calm`` of its usual while the force stands above every recent slip peak
         # and the mean; only where the usual variability was well above the noise's
         # (``visible``), i.e. where the sensor shows the stick-slip at all
-        if calm > 0.0 and st[19] < calm * st[20] and st[20] > visible:
-            if f > max(st[5], st[11]) + offset:
-                st[17] += 1.0
-                if st[17] > sustain_n:
-                    st[6] = 0.0
-                    st[7] = 0.0
-                    st[17] = 0.0
-                    st[12] = -1e300
-                    return i, f / max(st[5], st[11], 1e-300)
+        if (
+            calm > 0.0
+            and st[S.change_short] < calm * st[S.change_long]
+            and st[S.change_long] > visible
+        ):
+            if f > max(st[S.envelope], st[S.mean]) + offset:
+                st[S.calm_n] += 1.0
+                if st[S.calm_n] > sustain_n:
+                    st[S.armed] = 0.0
+                    st[S.above] = 0.0
+                    st[S.calm_n] = 0.0
+                    st[S.since_touch] = -1e300
+                    return i, f / max(st[S.envelope], st[S.mean], 1e-300)
             else:
-                st[17] = 0.0
+                st[S.calm_n] = 0.0
         else:
-            st[17] = 0.0
+            st[S.calm_n] = 0.0
         # regular stick-slip the sensor shows: enough slips, even intervals that the
         # bandwidth resolves, drops well out of the peaks' level
         regular = (
-            st[10] >= stop_slips
-            and st[9] >= stop_min_n
-            and st[22] < (stop_cv * st[9]) ** 2
-            and st[24] >= stop_drop * st[15]
+            st[S.slips] >= stop_slips
+            and st[S.interval] >= stop_min_n
+            and st[S.interval_var] < (stop_cv * st[S.interval]) ** 2
+            and st[S.drop_mean] >= stop_drop * st[S.peak_mean]
         )
         # stopped stick-slip: no slip for stop_intervals mean intervals with the force
         # near the slip peaks (the pushed part met a movable one and both slide on)
         if stop_intervals > 0.0 and regular:
-            if f > st[11] + stop_level * (st[15] - st[11]):
-                st[23] += 1.0
-                if st[23] > stop_intervals * st[9]:
-                    st[6] = 0.0
-                    st[7] = 0.0
-                    st[23] = 0.0
-                    st[12] = -1e300
-                    return i, f / max(st[15], 1e-300)
+            if f > st[S.mean] + stop_level * (st[S.peak_mean] - st[S.mean]):
+                st[S.stop_n] += 1.0
+                if st[S.stop_n] > stop_intervals * st[S.interval]:
+                    st[S.armed] = 0.0
+                    st[S.above] = 0.0
+                    st[S.stop_n] = 0.0
+                    st[S.since_touch] = -1e300
+                    return i, f / max(st[S.peak_mean], 1e-300)
             else:
-                st[23] = 0.0
+                st[S.stop_n] = 0.0
         # a plateau: averaged over a few slip intervals, the force stands above every
         # confirmed slip peak by more than that average's noise (the pair of parts slides
         # on at the sum of their friction; no margin over the fast force sees it in
         # noise)
-        if st[27] < math.inf:
-            top = st[27]
+        if st[S.bar] < math.inf:
+            top = st[S.bar]
             slow_noise = math.sqrt(noise_var * a_slow / (2.0 - a_slow))
-            if st[26] > plateau_margin * top + plateau_k * slow_noise:
-                st[6] = 0.0
-                st[7] = 0.0
-                st[12] = -1e300
-                return i, st[26] / max(top, 1e-300)
+            if st[S.slow] > plateau_margin * top + plateau_k * slow_noise:
+                st[S.armed] = 0.0
+                st[S.above] = 0.0
+                st[S.since_touch] = -1e300
+                return i, st[S.slow] / max(top, 1e-300)
         # the peaks' own spread: the noise's share of it is in the offset already
-        spread = math.sqrt(max(0.0, st[16] - peak_noise))
-        above = max((margin - 1.0) * st[5], k_spread * spread)
-        usual = st[15] + k_peak * spread if st[10] >= 3.0 else 0.0
-        ref = max(st[5] + above, margin * st[11], usual) + offset
+        spread = math.sqrt(max(0.0, st[S.peak_var] - peak_noise))
+        above = max((margin - 1.0) * st[S.envelope], k_spread * spread)
+        usual = st[S.peak_mean] + k_peak * spread if st[S.slips] >= 3.0 else 0.0
+        ref = max(st[S.envelope] + above, margin * st[S.mean], usual) + offset
         # within a stick of the last slip the force may still slip: a higher bar
-        in_stick = st[8] <= min(stick_intervals * st[9], stick_n)
+        in_stick = st[S.since_slip] <= min(stick_intervals * st[S.interval], stick_n)
         early = regular and in_stick and f < stick_margin * ref
-        if f > ref and f - st[13] >= rise and not early:
-            st[7] += 1.0
-            if st[7] > fire_n:
-                st[6] = 0.0
-                st[7] = 0.0
-                st[12] = -1e300
+        if f > ref and f - st[S.lag] >= rise and not early:
+            st[S.above] += 1.0
+            if st[S.above] > fire_n:
+                st[S.armed] = 0.0
+                st[S.above] = 0.0
+                st[S.since_touch] = -1e300
                 return i, f / max(ref - offset, 1e-300)
         else:
-            st[7] = 0.0
+            st[S.above] = 0.0
     return -1, 0.0
 
 
+#: The CUSUM kernel's state and parameters.
+CUSUM_STATE = _extends(
+    slots("CusumState", "fast slow sum above refractory started"), FAST_SLOW_STATE
+)
+CUSUM_PARAMS = slots("CusumParams", "a_fast a_slow a_pre drift limit floor sign arm_n refr_n")
+
+
 @njit(cache=True)
-def _cusum_run(x, st, a_fast, a_slow, a_pre, drift, limit, floor, sign, arm_n, refr_n):
-    # st: fast, slow, sum, above_floor_count, refractory_left, started
+def _cusum_run(x, st, p):
+    S, P = CUSUM_STATE, CUSUM_PARAMS
+    a_fast, a_slow, a_pre = p[P.a_fast], p[P.a_slow], p[P.a_pre]
+    drift, limit, floor, sign = p[P.drift], p[P.limit], p[P.floor], p[P.sign]
+    arm_n, refr_n = p[P.arm_n], p[P.refr_n]
     for i in range(x.shape[0]):
         _fast_slow(st, x[i], a_fast, a_slow, a_pre, arm_n, floor)
-        if st[4] > 0.0:
-            st[4] -= 1.0
-            st[2] = 0.0
+        if st[S.refractory] > 0.0:
+            st[S.refractory] -= 1.0
+            st[S.sum] = 0.0
             continue
-        if st[3] < arm_n:
-            st[2] = 0.0
+        if st[S.above] < arm_n:
+            st[S.sum] = 0.0
             continue
-        r = sign * (st[0] - st[1]) / max(st[1], floor)
-        st[2] = max(0.0, st[2] + r - drift)
-        if st[2] > limit:
-            s = st[2]
-            st[2] = 0.0
-            st[4] = refr_n
+        r = sign * (st[S.fast] - st[S.slow]) / max(st[S.slow], floor)
+        st[S.sum] = max(0.0, st[S.sum] + r - drift)
+        if st[S.sum] > limit:
+            s = st[S.sum]
+            st[S.sum] = 0.0
+            st[S.refractory] = refr_n
             return i, s
     return -1, 0.0
 
 
+#: The level kernel's state and parameters.
+LEVEL_STATE = _extends(
+    slots("LevelState", "fast in_contact release started contact_n"), TOUCH_STATE
+)
+LEVEL_PARAMS = slots("LevelParams", "a on off hold_n rising zk")
+
+
 @njit(cache=True)
-def _level_run(x, st, a, on, off, hold_n, rising, zk):
-    # st: fast, in contact, release count, started, samples in contact
+def _level_run(x, st, p):
+    S, P = LEVEL_STATE, LEVEL_PARAMS
+    a, on, off, hold_n = p[P.a], p[P.on], p[P.off], p[P.hold_n]
+    rising, zk = p[P.rising] != 0.0, p[P.zk]
     for i in range(x.shape[0]):
         f = _filter(st, x[i], a)
-        change = _touch(st, f, on, off, hold_n, zk, 4)
+        change = _touch(st, f, on, off, hold_n, zk, S.contact_n)
         if change == 1 and rising:
             return i, f
         if change == -1 and not rising:
@@ -394,48 +527,63 @@ def _level_run(x, st, a, on, off, hold_n, rising, zk):
     return -1, 0.0
 
 
+#: The break-away kernel's state and parameters.
+BREAK_STATE = _extends(
+    slots("BreakState", "fast in_contact release started peak done contact_n"), TOUCH_STATE
+)
+BREAK_PARAMS = slots("BreakParams", "a on off hold_n drop drop_min zk")
+
+
 @njit(cache=True)
-def _break_run(x, st, a, on, off, hold_n, drop, drop_min, zk):
-    # st: fast, in contact, release count, started, peak, done, samples in contact
+def _break_run(x, st, p):
+    S, P = BREAK_STATE, BREAK_PARAMS
+    a, on, off, hold_n = p[P.a], p[P.on], p[P.off], p[P.hold_n]
+    drop, drop_min, zk = p[P.drop], p[P.drop_min], p[P.zk]
     for i in range(x.shape[0]):
         f = _filter(st, x[i], a)
-        if _touch(st, f, on, off, hold_n, zk, 6) == 1:
-            st[4] = f
-            st[5] = 0.0
-        if st[1] == 0.0 or st[5] == 1.0:
+        if _touch(st, f, on, off, hold_n, zk, S.contact_n) == 1:
+            st[S.peak] = f
+            st[S.done] = 0.0
+        if st[S.in_contact] == 0.0 or st[S.done] == 1.0:
             continue
-        if f > st[4]:
-            st[4] = f
-        elif st[4] - f > max(drop * st[4], drop_min):
-            st[5] = 1.0
-            return i, st[4]
+        if f > st[S.peak]:
+            st[S.peak] = f
+        elif st[S.peak] - f > max(drop * st[S.peak], drop_min):
+            st[S.done] = 1.0
+            return i, st[S.peak]
     return -1, 0.0
 
 
+#: The fault kernel's state and parameters.
+FAULT_STATE = slots("FaultState", "last repeats last_t started")
+FAULT_PARAMS = slots("FaultParams", "stall_n stall_s")
+
+
 @njit(cache=True)
-def _fault_run(t, x, st, stall_n, stall_s):
-    # st: last value, repeat count, last time, started
+def _fault_run(t, x, st, p):
+    S, P = FAULT_STATE, FAULT_PARAMS
+    stall_n, stall_s = int(p[P.stall_n]), p[P.stall_s]
     for i in range(x.shape[0]):
         v = x[i]
-        gap = t[i] - st[2]
-        started = st[3] == 1.0
-        st[2] = t[i]
-        st[3] = 1.0
+        gap = t[i] - st[S.last_t]
+        started = st[S.started] == 1.0
+        st[S.last_t] = t[i]
+        st[S.started] = 1.0
         if not math.isfinite(v):
-            st[1] = 0.0
+            st[S.repeats] = 0.0
             return i, v, 0
         if started and gap > stall_s:
-            st[0] = v
-            st[1] = 0.0
+            st[S.last] = v
+            st[S.repeats] = 0.0
             return i, gap, 1
-        if started and v == st[0]:
-            st[1] += 1.0
-            if st[1] >= stall_n:
-                st[1] = 0.0
+        if started and v == st[S.last]:
+            st[S.repeats] += 1.0
+            if st[S.repeats] >= stall_n:
+                st[S.repeats] = 0.0
                 return i, v, 2
         else:
-            st[1] = 0.0
-        st[0] = v
+            st[S.repeats] = 0.0
+        st[S.last] = v
     return -1, 0.0, 0
 
 
@@ -473,23 +621,25 @@ def settings(kind: str, name: str, given: dict[str, Any]) -> dict[str, Any]:
 class Detector:
     """Base: streaming detection of one event type on a force signal.
 
-    ``code`` names the compiled kernel and ``params`` its arguments after the state, so
-    a :class:`~micropush.signals.bank.DetectorBank` runs the very same kernel, one
-    sample at a time where it must.
+    ``code`` names the compiled kernel and ``params`` its parameter array (built by name
+    through the kernel's slot table, :func:`pack`), so a
+    :class:`~micropush.signals.bank.DetectorBank` runs the very same kernel, one sample
+    at a time where it must. ``state_slots`` names the slots of its state.
     """
 
     name: str
     event: str
     code: ClassVar[int] = 0
-    params: tuple[Any, ...] = ()
-    _state_size = 6
+    state_slots: ClassVar[Any] = FAST_SLOW_STATE
+    param_slots: ClassVar[Any] = RATIO_PARAMS
+    params: npt.NDArray[np.float64] = np.zeros(0)
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float) -> None:
         _check(name, "sample_rate", sample_rate_Hz > 0, "must be > 0 Hz")
         self.name = name
         self.event = event
         self.dt = 1.0 / sample_rate_Hz
-        self._st = np.zeros(self._state_size)
+        self._st = np.zeros(len(self.state_slots))
         self.reset()
 
     @property
@@ -556,6 +706,8 @@ class RatioDetector(Detector):
     """
 
     code = RATIO
+    state_slots = RATIO_STATE
+    param_slots = RATIO_PARAMS
 
     def __init__(
         self, name: str, event: str, sample_rate_Hz: float, *, rearm: float = 0.8, **given: Any
@@ -568,28 +720,29 @@ class RatioDetector(Detector):
         _check(name, "floor", p["floor"] > 0, "must be > 0 N")
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
         dt = 1 / sample_rate_Hz
-        self.params = (
-            ema_alpha(p["tau_fast"], dt),
-            ema_alpha(p["tau_slow"], dt),
-            ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
-            p["ratio"],
-            p["floor"],
-            p["direction"] == "rising",
-            p["arm_after"] * sample_rate_Hz,
-            p["refractory"] * sample_rate_Hz,
-            rearm,
+        self.params = pack(
+            RATIO_PARAMS,
+            a_fast=ema_alpha(p["tau_fast"], dt),
+            a_slow=ema_alpha(p["tau_slow"], dt),
+            a_pre=ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
+            ratio=p["ratio"],
+            floor=p["floor"],
+            rising=p["direction"] == "rising",
+            arm_n=p["arm_after"] * sample_rate_Hz,
+            refr_n=p["refractory"] * sample_rate_Hz,
+            rearm=rearm,
         )
         super().__init__(name, event, sample_rate_Hz)
 
     def _initial_state(self) -> None:
-        self._st[2] = 1.0
+        self._st[RATIO_STATE.armed] = 1.0
 
     def new_move(self) -> None:
         """Wait ``arm_after`` again: a part that rested breaks away with a peak."""
-        self._st[3] = 0.0
+        self._st[RATIO_STATE.above] = 0.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _ratio_run(x, self._st, *self.params)
+        return _ratio_run(x, self._st, self.params)
 
 
 class _Adaptive(Detector):
@@ -631,8 +784,8 @@ class _Adaptive(Detector):
         """Start afresh with the filter at the new zero: a tare is taken at rest, so the
         force it leaves is 0, and a first raw sample is no filtered force."""
         self.reset()
-        self._st[0] = 0.0
-        self._st[3] = 1.0
+        self._st[TOUCH_STATE.fast] = 0.0
+        self._st[TOUCH_STATE.started] = 1.0
 
     def adapt(self, context: Context) -> None:
         rate = context.facts.sample_rate_Hz
@@ -664,7 +817,7 @@ class _Adaptive(Detector):
         times the stated drift over one sample (N per sqrt(sample))."""
         return self.settings["k_zero"] * ctx.facts.drift_N_per_sqrt_s * math.sqrt(ctx.dt)
 
-    def _params(self, ctx: Context) -> tuple[float, ...]:
+    def _params(self, ctx: Context) -> npt.NDArray[np.float64]:
         raise NotImplementedError
 
 
@@ -696,7 +849,8 @@ class EnvelopeDetector(_Adaptive):
 
     code = ENVELOPE
     kind = "envelope"
-    _state_size = 28
+    state_slots = ENVELOPE_STATE
+    param_slots = ENVELOPE_PARAMS
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
@@ -730,7 +884,7 @@ class EnvelopeDetector(_Adaptive):
         _check(name, "plateau_slips", p["plateau_slips"] >= 2, "must be >= 2")
         _check(name, "plateau_periods", p["plateau_periods"] >= 0, "must be >= 0")
 
-    def _params(self, ctx: Context) -> tuple[float, ...]:
+    def _params(self, ctx: Context) -> npt.NDArray[np.float64]:
         p = self.settings
         a, tau, on, off, hold_n = self.touch(ctx)
         noise = ctx.filtered_noise(tau)
@@ -748,62 +902,61 @@ class EnvelopeDetector(_Adaptive):
             a_lag, rise = ema_alpha(tau_rate, ctx.dt), r * tau_rate * 0.63
         else:
             a_lag, rise = 0.0, -math.inf
-        return (
-            a,
-            on,
-            off,
-            hold_n,
-            p["drop"],
-            p["drop_k_sigma"] * noise,
-            decay,
-            a_mean,
-            p["margin"],
-            max(p["offset"], p["offset_k_sigma"] * noise),
-            float(round(ctx.samples(p["fire_hold"]))),
-            arm_n,
-            p["calm"],
-            a_lag,
-            rise,
-            p["visible"] * _change_noise(a, ctx.noise_N),
-            self.zero_growth(ctx),
-            p["spread_k_sigma"],
-            ctx.samples(ctx.travel_time(p["sustain_travel"])) if v > 0 else 0.0,
-            1.0 - math.exp(-ctx.dt * v / p["calm_travel"]) if v > 0 else 0.0,
-            1.0 - math.exp(-ctx.dt * v / (10.0 * p["calm_travel"])) if v > 0 else 0.0,
-            ctx.samples(ctx.travel_time(p["settle_travel"])),
-            p["peak_k_sigma"],
-            p["stop_intervals"],
-            p["stop_cv"],
-            ctx.samples(p["stop_periods"] / bw) if bw > 0 else 0.0,
-            p["stop_level"],
-            float(p["stop_slips"]),
-            p["stick_intervals"],
-            p["stick_margin"],
-            p["stop_drop"],
-            ctx.samples(ctx.travel_time(p["stick_travel"])) if v > 0 else 0.0,
-            noise * noise,
-            p["plateau_intervals"],
-            p["plateau_margin"],
-            p["plateau_k_sigma"],
-            float(p["plateau_slips"]),
-            ctx.noise_N * ctx.noise_N,
-            ctx.samples(p["plateau_periods"] / bw) if bw > 0 else 0.0,
+        return pack(
+            ENVELOPE_PARAMS,
+            a=a,
+            on=on,
+            off=off,
+            hold_n=hold_n,
+            drop=p["drop"],
+            drop_min=p["drop_k_sigma"] * noise,
+            decay=decay,
+            a_mean=a_mean,
+            margin=p["margin"],
+            offset=max(p["offset"], p["offset_k_sigma"] * noise),
+            fire_n=float(round(ctx.samples(p["fire_hold"]))),
+            arm_n=arm_n,
+            calm=p["calm"],
+            a_lag=a_lag,
+            rise=rise,
+            visible=p["visible"] * _change_noise(a, ctx.noise_N),
+            zk=self.zero_growth(ctx),
+            k_spread=p["spread_k_sigma"],
+            sustain_n=ctx.samples(ctx.travel_time(p["sustain_travel"])) if v > 0 else 0.0,
+            a_vs=1.0 - math.exp(-ctx.dt * v / p["calm_travel"]) if v > 0 else 0.0,
+            a_vl=1.0 - math.exp(-ctx.dt * v / (10.0 * p["calm_travel"])) if v > 0 else 0.0,
+            settle_n=ctx.samples(ctx.travel_time(p["settle_travel"])),
+            k_peak=p["peak_k_sigma"],
+            stop_intervals=p["stop_intervals"],
+            stop_cv=p["stop_cv"],
+            stop_min_n=ctx.samples(p["stop_periods"] / bw) if bw > 0 else 0.0,
+            stop_level=p["stop_level"],
+            stop_slips=float(p["stop_slips"]),
+            stick_intervals=p["stick_intervals"],
+            stick_margin=p["stick_margin"],
+            stop_drop=p["stop_drop"],
+            stick_n=ctx.samples(ctx.travel_time(p["stick_travel"])) if v > 0 else 0.0,
+            peak_noise=noise * noise,
+            plateau_intervals=p["plateau_intervals"],
+            plateau_margin=p["plateau_margin"],
+            plateau_k=p["plateau_k_sigma"],
+            plateau_slips=float(p["plateau_slips"]),
+            noise_var=ctx.noise_N * ctx.noise_N,
+            plateau_min_n=ctx.samples(p["plateau_periods"] / bw) if bw > 0 else 0.0,
         )
 
     def new_move(self) -> None:
         """A halt between moves is no obstacle and the part rested: wait for its next
         slip (it breaks away with a peak), and count the travel to arming anew."""
-        self._st[6] = 0.0
-        self._st[7] = 0.0
-        self._st[12] = 0.0
-        self._st[21] = 0.0
-        self._st[23] = 0.0
-        self._st[4] = self._st[0]
-        self._st[26] = self._st[0]
-        self._st[27] = math.inf
+        S, st = ENVELOPE_STATE, self._st
+        for cleared in (S.armed, S.above, S.since_touch, S.falling, S.stop_n):
+            st[cleared] = 0.0
+        st[S.peak] = st[S.fast]
+        st[S.slow] = st[S.fast]
+        st[S.bar] = math.inf
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _envelope_run(x, self._st, *self.params)
+        return _envelope_run(x, self._st, self.params)
 
 
 class CusumDetector(Detector):
@@ -813,6 +966,8 @@ class CusumDetector(Detector):
     """
 
     code = CUSUM
+    state_slots = CUSUM_STATE
+    param_slots = CUSUM_PARAMS
 
     def __init__(self, name: str, event: str, sample_rate_Hz: float, **given: Any) -> None:
         p = settings("cusum", name, given)
@@ -824,25 +979,26 @@ class CusumDetector(Detector):
         _check(name, "floor", p["floor"] > 0, "must be > 0 N")
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
         dt = 1 / sample_rate_Hz
-        self.params = (
-            ema_alpha(p["tau_fast"], dt),
-            ema_alpha(p["tau_slow"], dt),
-            ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
-            p["drift"],
-            p["limit"],
-            p["floor"],
-            1.0 if p["direction"] == "rising" else -1.0,
-            p["arm_after"] * sample_rate_Hz,
-            p["refractory"] * sample_rate_Hz,
+        self.params = pack(
+            CUSUM_PARAMS,
+            a_fast=ema_alpha(p["tau_fast"], dt),
+            a_slow=ema_alpha(p["tau_slow"], dt),
+            a_pre=ema_alpha(min(p["tau_slow"], max(p["arm_after"] / 4, dt)), dt),
+            drift=p["drift"],
+            limit=p["limit"],
+            floor=p["floor"],
+            sign=1.0 if p["direction"] == "rising" else -1.0,
+            arm_n=p["arm_after"] * sample_rate_Hz,
+            refr_n=p["refractory"] * sample_rate_Hz,
         )
         super().__init__(name, event, sample_rate_Hz)
 
     def new_move(self) -> None:
         """Wait ``arm_after`` again: a part that rested breaks away with a peak."""
-        self._st[3] = 0.0
+        self._st[CUSUM_STATE.above] = 0.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _cusum_run(x, self._st, *self.params)
+        return _cusum_run(x, self._st, self.params)
 
 
 class LevelDetector(_Adaptive):
@@ -853,19 +1009,29 @@ class LevelDetector(_Adaptive):
     Settings: :class:`~micropush.spec.detectors.LevelDetectorSpec`.
     """
 
-    _state_size = 5
+    state_slots = LEVEL_STATE
+    param_slots = LEVEL_PARAMS
     code = LEVEL
     kind = "level"
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
         _check(name, "direction", p["direction"] in ("rising", "falling"), "rising or falling")
 
-    def _params(self, ctx: Context) -> tuple[float, ...]:
+    def _params(self, ctx: Context) -> npt.NDArray[np.float64]:
         a, _, on, off, hold_n = self.touch(ctx)
-        return (a, on, off, hold_n, self.settings["direction"] == "rising", self.zero_growth(ctx))
+        rising = self.settings["direction"] == "rising"
+        return pack(
+            LEVEL_PARAMS,
+            a=a,
+            on=on,
+            off=off,
+            hold_n=hold_n,
+            rising=rising,
+            zk=self.zero_growth(ctx),
+        )
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _level_run(x, self._st, *self.params)
+        return _level_run(x, self._st, self.params)
 
 
 class BreakAwayDetector(_Adaptive):
@@ -875,7 +1041,8 @@ class BreakAwayDetector(_Adaptive):
     Settings: :class:`~micropush.spec.detectors.BreakAwayDetectorSpec`.
     """
 
-    _state_size = 7
+    state_slots = BREAK_STATE
+    param_slots = BREAK_PARAMS
     code = BREAK_AWAY
     kind = "break_away"
 
@@ -883,34 +1050,42 @@ class BreakAwayDetector(_Adaptive):
         _check(name, "drop", 0 < p["drop"] < 1, "must be between 0 and 1")
         _check(name, "drop_k_sigma", p["drop_k_sigma"] >= 0, "must be >= 0")
 
-    def _params(self, ctx: Context) -> tuple[float, ...]:
+    def _params(self, ctx: Context) -> npt.NDArray[np.float64]:
         a, tau, on, off, hold_n = self.touch(ctx)
         p = self.settings
-        return (
-            a,
-            on,
-            off,
-            hold_n,
-            p["drop"],
-            p["drop_k_sigma"] * ctx.filtered_noise(tau),
-            self.zero_growth(ctx),
+        return pack(
+            BREAK_PARAMS,
+            a=a,
+            on=on,
+            off=off,
+            hold_n=hold_n,
+            drop=p["drop"],
+            drop_min=p["drop_k_sigma"] * ctx.filtered_noise(tau),
+            zk=self.zero_growth(ctx),
         )
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _break_run(x, self._st, *self.params)
+        return _break_run(x, self._st, self.params)
+
+
+#: The threshold kernel's state (armed, 1, or waiting for the force to fall below
+#: threshold x rearm, 0) and parameters.
+THRESHOLD_STATE = slots("ThresholdState", "armed")
+THRESHOLD_PARAMS = slots("ThresholdParams", "threshold rearm")
 
 
 @njit(cache=True)
-def _threshold_run(x, st, threshold, rearm):
-    # st: armed (1) or waiting for the force to fall below threshold * rearm (0)
+def _threshold_run(x, st, p):
+    S, P = THRESHOLD_STATE, THRESHOLD_PARAMS
+    threshold, rearm = p[P.threshold], p[P.rearm]
     for i in range(x.shape[0]):
         f = abs(x[i])
-        if st[0] == 0.0:
+        if st[S.armed] == 0.0:
             if f < threshold * rearm:
-                st[0] = 1.0
+                st[S.armed] = 1.0
             continue
         if f >= threshold:
-            st[0] = 0.0
+            st[S.armed] = 0.0
             return i, f
     return -1, 0.0
 
@@ -922,7 +1097,8 @@ class ThresholdDetector(Detector):
     (hysteresis), so one crossing gives one event.
     """
 
-    _state_size = 1
+    state_slots = THRESHOLD_STATE
+    param_slots = THRESHOLD_PARAMS
     code = THRESHOLD
 
     def __init__(
@@ -937,19 +1113,19 @@ class ThresholdDetector(Detector):
             raise ConfigError(Issue("<detector>", 0, 0, name, "threshold must be >= 0"))
         self.threshold = float(threshold)
         self.rearm = float(rearm)
-        self.params = (self.threshold, self.rearm)
+        self.params = pack(THRESHOLD_PARAMS, threshold=self.threshold, rearm=self.rearm)
         super().__init__(name, event, sample_rate_Hz)
 
     @property
     def armed(self) -> bool:
         """Whether the next crossing fires."""
-        return bool(self._st[0] == 1.0)
+        return bool(self._st[THRESHOLD_STATE.armed] == 1.0)
 
     def _initial_state(self) -> None:
-        self._st[0] = 1.0
+        self._st[THRESHOLD_STATE.armed] = 1.0
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        return _threshold_run(x, self._st, *self.params)
+        return _threshold_run(x, self._st, self.params)
 
 
 class PressDetector(ThresholdDetector):
@@ -966,17 +1142,18 @@ class PressDetector(ThresholdDetector):
         if max_force_N is not None and not (max_force_N > 0 and math.isfinite(max_force_N)):
             raise ConfigError(Issue("<detector>", 0, 0, "max_force", "must be > 0 N"))
         self.threshold = self.NEVER if max_force_N is None else float(max_force_N)
-        self.params = (self.threshold, self.rearm)
+        self.params = pack(THRESHOLD_PARAMS, threshold=self.threshold, rearm=self.rearm)
 
     def new_move(self) -> None:
         """Every move may press once."""
-        self._st[0] = 1.0
+        self._st[THRESHOLD_STATE.armed] = 1.0
 
 
 class FaultDetector(Detector):
     """Non-finite samples, a stalled (repeating) or silent sensor for ``stall`` s."""
 
-    _state_size = 4
+    state_slots = FAULT_STATE
+    param_slots = FAULT_PARAMS
     code = FAULT
     KINDS = ("non-finite sample", "silent sensor", "stalled sensor")
 
@@ -991,12 +1168,12 @@ class FaultDetector(Detector):
         _check(name, "stall", stall > 0, "must be > 0 s")
         self.stall = stall
         self.stall_n = max(2, round(stall * sample_rate_Hz))
-        self.params = (float(self.stall_n), float(stall))
+        self.params = pack(FAULT_PARAMS, stall_n=self.stall_n, stall_s=stall)
         self.last_kind = ""
         super().__init__(name, event, sample_rate_Hz)
 
     def _run(self, t: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-        k, value, kind = _fault_run(t, x, self._st, self.stall_n, self.stall)
+        k, value, kind = _fault_run(t, x, self._st, self.params)
         self.last_kind = self.KINDS[kind] if k >= 0 else ""
         return k, value
 
@@ -1013,13 +1190,29 @@ KINDS: dict[str, type[Detector]] = {
 
 __all__ = [
     "BREAK_AWAY",
+    "BREAK_PARAMS",
+    "BREAK_STATE",
     "CUSUM",
+    "CUSUM_PARAMS",
+    "CUSUM_STATE",
     "ENVELOPE",
+    "ENVELOPE_PARAMS",
+    "ENVELOPE_STATE",
+    "FAST_SLOW_STATE",
     "FAULT",
+    "FAULT_PARAMS",
+    "FAULT_STATE",
     "KINDS",
     "LEVEL",
+    "LEVEL_PARAMS",
+    "LEVEL_STATE",
     "RATIO",
+    "RATIO_PARAMS",
+    "RATIO_STATE",
     "THRESHOLD",
+    "THRESHOLD_PARAMS",
+    "THRESHOLD_STATE",
+    "TOUCH_STATE",
     "BreakAwayDetector",
     "CusumDetector",
     "Detector",
@@ -1030,5 +1223,7 @@ __all__ = [
     "RatioDetector",
     "ThresholdDetector",
     "detect_all",
+    "pack",
     "settings",
+    "slots",
 ]

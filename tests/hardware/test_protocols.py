@@ -65,7 +65,7 @@ def test_members() -> None:
         "close",
         "read",
     }
-    assert CAPABILITIES == ("stage", "force", "camera", "rotation", "device_guard")
+    assert CAPABILITIES == ("stage", "force", "camera", "rotation", "streaming", "device_guard")
     with pytest.raises(TypeError):
         protocol_members(int)
 

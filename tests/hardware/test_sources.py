@@ -121,7 +121,7 @@ def test_a_labs_source_from_its_entry_point_runs_on_the_pi_rig(
 ) -> None:
     profile = _pi_profile(tmp_path, '  kind: bench_daq\n  channel: "ai3"\n', emulator.port)
     assert type(profile.force).__name__ == "BenchDaqSpec" and profile.force.channel == "ai3"
-    assert profile.capabilities() == {"stage", "force", "camera"}
+    assert profile.capabilities() == {"stage", "force", "camera", "streaming"}
     experiment = load_experiment(PUSH_ONCE)
     report = check_profile(profile, experiment)
     assert report.ok, report.lines()

@@ -133,7 +133,7 @@ def test_after_a_tare_the_filters_start_at_the_zero() -> None:
     bank.tare(0.0, 0.05 * UN)
     bank.new_move(1.6e-3, 0.2e-3)
     contact = next(d for d in bank.detectors if d.event == "contact")
-    a, level = contact.params[0], contact.params[1]
+    a, level = contact.params[contact.param_slots.a], contact.params[contact.param_slots.on]
     assert a < 0.9  # so that the raw sample would be above the level
     t = np.arange(1, 101) / RATE_HZ
     f = np.zeros(100)
@@ -154,7 +154,7 @@ def test_a_tare_raises_the_levels_but_never_lowers_them_past_the_stated_noise() 
         bank.new_move(1.6e-3, 0.2e-3)
         assert bank.context.noise_N == max(noise, 0.05 * UN)
         contact = next(d for d in bank.detectors if d.event == "contact")
-        return float(contact.params[1])
+        return float(contact.params[contact.param_slots.on])
 
     stated = contact_level(0.05 * UN)
     assert contact_level(0.04 * UN) == stated

@@ -26,6 +26,13 @@ from micropush.events import Event
 from micropush.facts import SensorFacts
 from micropush.signals.context import Context
 from micropush.signals.detectors import (
+    BREAK_STATE,
+    CUSUM_STATE,
+    ENVELOPE_STATE,
+    FAST_SLOW_STATE,
+    LEVEL_STATE,
+    RATIO_STATE,
+    TOUCH_STATE,
     BreakAwayDetector,
     CusumDetector,
     Detector,
@@ -33,6 +40,9 @@ from micropush.signals.detectors import (
     FaultDetector,
     LevelDetector,
     RatioDetector,
+    ThresholdDetector,
+    pack,
+    slots,
 )
 from micropush.spec.detectors import (
     BreakAwayDetectorSpec,
@@ -550,11 +560,12 @@ def test_adapt_recomputes_the_kernel_parameters_of_a_new_context() -> None:
         assert det.context == Context.quiet(RATE_HZ)
         det.adapt(MOVING)
         assert det.context == MOVING
-        assert det.params != quiet
-        assert det.params == cls("det", "e", RATE_HZ, context=MOVING).params
-        assert det.params[1] == pytest.approx(det.touch(MOVING)[2])  # the touch level
+        assert not np.array_equal(det.params, quiet)
+        assert np.array_equal(det.params, cls("det", "e", RATE_HZ, context=MOVING).params)
+        on = det.params[det.param_slots.on]
+        assert on == pytest.approx(det.touch(MOVING)[2])  # the touch level
         det.adapt(Context.quiet(RATE_HZ))
-        assert det.params == quiet
+        assert np.array_equal(det.params, quiet)
 
 
 def test_adaptive_settings_are_the_spec_defaults_with_the_given_on_top() -> None:
@@ -1689,7 +1700,7 @@ def test_envelope_counts_one_slip_per_drop_however_deep() -> None:
     x = np.concatenate([np.zeros(200), np.linspace(0.0, 1 * UN, 20), np.tile(tooth, sticks)])
     det = adapted(EnvelopeDetector("envelope", "obstacle", RATE_HZ, rate=0.0))
     assert det.detect(times(len(x)), x) == []
-    slips, spread = det.state[10], det.state[16]
+    slips, spread = det.state[ENVELOPE_STATE.slips], det.state[ENVELOPE_STATE.peak_var]
     assert slips in (sticks - 1, sticks)  # the last fall may still be under way
     assert spread == pytest.approx(0.0, abs=(0.01 * UN) ** 2)
     # and a ramp past the peaks fires where the documented rule says
@@ -1762,3 +1773,31 @@ def test_a_plateau_needs_stick_slip_that_peaks_above_its_mean() -> None:
     y = np.concatenate([saw, np.full(1000, 2.15 * UN)])
     events = det.detect(times(len(y)), y)
     assert len(events) == 1 and len(saw) < events[0].sample < len(saw) + 200
+
+
+def test_kernel_parameters_are_built_by_name_through_the_kernels_table() -> None:
+    table = slots("T", "a b c")
+    assert (table.a, table.b, table.c) == (0, 1, 2)
+    assert pack(table, c=3.0, a=1.0, b=True).tolist() == [1.0, 1.0, 3.0]
+    with pytest.raises(TypeError, match="missing c, unknown d"):
+        pack(table, a=1.0, b=2.0, d=4.0)
+    for det in (
+        LevelDetector("l", "contact", RATE_HZ),
+        EnvelopeDetector("e", "obstacle", RATE_HZ),
+        BreakAwayDetector("b", "break_away", RATE_HZ),
+        RatioDetector("r", "contact", RATE_HZ),
+        CusumDetector("c", "obstacle", RATE_HZ),
+        ThresholdDetector("t", "force_limit", 1e-5),
+        FaultDetector(stall=0.01),
+    ):
+        assert len(det.params) == len(det.param_slots._fields)
+        assert len(det.state) == len(det.state_slots._fields)
+
+
+def test_the_shared_helpers_find_their_slots_in_every_kernels_state() -> None:
+    for table in (LEVEL_STATE, ENVELOPE_STATE, BREAK_STATE):
+        for name in TOUCH_STATE._fields:
+            assert getattr(table, name) == getattr(TOUCH_STATE, name)
+    for table in (RATIO_STATE, CUSUM_STATE):
+        for name in ("fast", "slow", "above", "started"):
+            assert getattr(table, name) == getattr(FAST_SLOW_STATE, name)

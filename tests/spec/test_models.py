@@ -84,10 +84,11 @@ def test_profile_defaults() -> None:
     assert p.detectors["loss_of_object"].direction == "falling"
     assert p.guard.site == "device" and p.guard.latency == pytest.approx(1e-4)
     assert p.runtime.fault_stall == pytest.approx(10e-3)
-    assert p.capabilities() == {"stage", "force", "camera", "device_guard"}
+    assert p.capabilities() == {"stage", "force", "camera", "streaming", "device_guard"}
     assert SimulatedProfileSpec(name="p", kind="simulated", camera=None).capabilities() == {
         "stage",
         "force",
+        "streaming",
         "device_guard",
     }
 
@@ -95,9 +96,10 @@ def test_profile_defaults() -> None:
 def test_each_kind_has_its_own_fields() -> None:
     pi = PiProfileSpec(name="p", kind="pi")
     assert (pi.controller.interface, pi.controller.port) == ("tcp", 50000)
-    assert pi.guard.site == "host" and pi.capabilities() == {"stage", "force", "camera"}
+    assert pi.guard.site == "host"
+    assert pi.capabilities() == {"stage", "force", "camera", "streaming"}
     blind = PiProfileSpec(name="p", kind="pi", force={"camera": None})
-    assert blind.capabilities() == {"stage", "force"}
+    assert blind.capabilities() == {"stage", "force", "streaming"}
     assert isinstance(pi.force, SimulatedSourceSpec)
     assert pi.settable() == {"tip_friction": pi.force.pusher.tip_friction_range}
     assert pi.with_settings({"tip_friction": 0.8}).tip_friction() == 0.8
