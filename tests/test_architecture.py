@@ -25,6 +25,7 @@ LAYERS: tuple[str, ...] = (
     "facts",
     "units",
     "resources",
+    "slots",
     "mechanics",
     "spec",
     "signals",

@@ -24,18 +24,86 @@ Array layouts (nb bodies, ns supports, nv vertices, nw walls):
     half); jm[ns] jump factors; fbroad[ns] the broad part's last value;
     ak[ns] current kinetic friction magnitudes (N); qwarm[nb, 3] scaled warm starts
     jumps: jt[J] times, js[J] support, jf[J] factor; counters[2]: sample count, jump ptr
-    par[13]: dt, kx, ky, mu_c, k_obj, mu_obj, field_every, nsub (tip only), ageing_time,
-             v_reg, field_norm, v_stick (unused), nsub_touch (parts touching each other)
+    par: the scalar parameters, by the slots of :data:`PAR`: dt, kx, ky, mu_c, k_obj,
+         mu_obj, field_every, nsub (tip only), ageing_time, v_reg, field_norm, v_stick
+         (unused), nsub_touch (parts touching each other)
+
+The kernels take these arrays as one :class:`WorldArrays` (read by name) and their work
+arrays as one :class:`Scratch`.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from micropush.mechanics._kernels import gauge
+from micropush.slots import slots
+
+__all__ = ["PAR", "Scratch", "WorldArrays", "make_scratch", "step_block", "world_sample"]
+
+_F = npt.NDArray[np.float64]
+_I = npt.NDArray[np.int64]
+
+#: The slots of the world's scalar parameters (``WorldArrays.par``).
+PAR = slots(
+    "WorldParams",
+    "dt kx ky mu_c k_obj mu_obj field_every nsub ageing_time v_reg field_norm v_stick nsub_touch",
+)
+
+
+class WorldArrays(NamedTuple):
+    """The world's state and parameter arrays (see the module docstring); the kernels
+    update them in place."""
+
+    body_f: _F
+    body_i: _I
+    body_p: _F
+    sup_i: _I
+    sstart: _I
+    scount: _I
+    sup_f: _F
+    verts: _F
+    vstart: _I
+    vcount: _I
+    walls: _F
+    tip_f: _F
+    tip_i: _I
+    fk: _F
+    fw: _F
+    fphi: _F
+    famp: _F
+    jm: _F
+    ak: _F
+    fbroad: _F
+    qwarm: _F
+    jt: _F
+    js: _I
+    jf: _F
+    counters: _I
+    par: _F
+
+
+class Scratch(NamedTuple):
+    """The work arrays of :func:`world_sample` (:func:`make_scratch`): the wrench on each
+    body, whether each touches another part or a wall, the supports' arms and friction
+    magnitudes (stuck, and slipping per body), the slipping bodies' support counts, a
+    3-vector."""
+
+    w: _F
+    touch: _I
+    rx: _F
+    ry: _F
+    a: _F
+    srx: _F
+    sry: _F
+    sa: _F
+    mb: _I
+    qtmp: _F
 
 
 @njit(cache=True, inline="always")
@@ -111,9 +179,9 @@ def _tip_force(body_f, body_i, body_p, verts, vstart, vcount, tip_f, tip_i, bx, 
     contact point (the release of the tip after a slip); it never pulls, and it vanishes
     when the part follows the pusher, so steady pushing is not slowed by it.
     """
-    kx = par[1]
-    ky = par[2]
-    mu_c = par[3]
+    kx = par[PAR.kx]
+    ky = par[PAR.ky]
+    mu_c = par[PAR.mu_c]
     nb = body_f.shape[0]
     if tip_i[0] < 0:
         pbx = tip_f[1]
@@ -335,9 +403,9 @@ def _contacts(
     the cantilever's spring force (N); touch[b] marks a part touching another object or a
     wall."""
     nb = body_f.shape[0]
-    k_obj = par[4]
-    mu_obj = par[5]
-    v_reg = par[9]
+    k_obj = par[PAR.k_obj]
+    mu_obj = par[PAR.mu_obj]
+    v_reg = par[PAR.v_reg]
     for b in range(nb):
         w[b, 0] = 0.0
         w[b, 1] = 0.0
@@ -548,7 +616,7 @@ def _slip_substep(body_f, body_p, b, rx, ry, a, n, wx, wy, wt, h, qtmp, iters):
 @njit(cache=True)
 def make_scratch(nb, ns):
     """Work arrays of :func:`world_sample` for nb bodies and ns supports."""
-    return (
+    return Scratch(
         np.zeros((nb, 3)),
         np.zeros(nb, np.int64),
         np.empty(ns),
@@ -566,27 +634,30 @@ def make_scratch(nb, ns):
 def world_sample(world, scratch, sample, b1x, b1y):
     """Advance the world by one sample, the pusher base moving to (b1x, b1y) (m).
 
-    ``world`` is the tuple of state and parameter arrays (see the module docstring and
+    ``world`` is the :class:`WorldArrays` (see the module docstring and
     :meth:`~micropush.mechanics.pushing.PushingWorld.state_arrays`), ``scratch`` the work
     arrays of :func:`make_scratch`, and ``sample`` the number of samples stepped before
     this one, so time is exact whatever the block sizes. Returns the tip's force on the
     part and the cantilever's spring force (N, x and y); poses, contact and slip flags are
     read from the state arrays. It is inlined into the loops that call it.
     """
-    # fmt: off
-    (body_f, body_i, body_p, sup_i, sstart, scount, sup_f, verts, vstart, vcount, walls,
-     tip_f, tip_i, fk, fw, fphi, famp, jm, ak, fbroad, qwarm, jt, js, jf, counters,
-     par) = world
-    # fmt: on
-    w, touch, rx, ry, a, srx, sry, sa, mb, qtmp = scratch
+    body_f, body_i, body_p = world.body_f, world.body_i, world.body_p
+    sup_i, sstart, scount, sup_f = world.sup_i, world.sstart, world.scount, world.sup_f
+    verts, vstart, vcount, walls = world.verts, world.vstart, world.vcount, world.walls
+    tip_f, tip_i = world.tip_f, world.tip_i
+    fk, fw, fphi, famp, jm, ak = world.fk, world.fw, world.fphi, world.famp, world.jm, world.ak
+    fbroad, qwarm, jt, js, jf = world.fbroad, world.qwarm, world.jt, world.js, world.jf
+    counters, par = world.counters, world.par
+    w, touch, rx, ry, a = scratch.w, scratch.touch, scratch.rx, scratch.ry, scratch.a
+    srx, sry, sa, mb, qtmp = scratch.srx, scratch.sry, scratch.sa, scratch.mb, scratch.qtmp
     nb = body_f.shape[0]
-    dt = par[0]
-    field_every = int(par[6])
-    nsub = int(par[7])
-    nsub_touch = int(par[12])
-    ageing_time = par[8]
-    field_norm = par[10]
-    v_stick = par[11]
+    dt = par[PAR.dt]
+    field_every = int(par[PAR.field_every])
+    nsub = int(par[PAR.nsub])
+    nsub_touch = int(par[PAR.nsub_touch])
+    ageing_time = par[PAR.ageing_time]
+    field_norm = par[PAR.field_norm]
+    v_stick = par[PAR.v_stick]
     t = (sample + 1) * dt
     refresh = counters[0] % field_every == 0
     broad = counters[0] % (8 * field_every) == 0
@@ -722,12 +793,12 @@ def step_block(
 ):
     """Advance the world by base.shape[0] samples; base[k] is the pusher base at sample
     s0 + k (s0: samples already stepped, so time is exact whatever the block sizes)."""
-    body_f = world[0]
-    body_i = world[1]
-    tip_i = world[12]
+    body_f = world.body_f
+    body_i = world.body_i
+    tip_i = world.tip_i
     nb = body_f.shape[0]
-    scratch = make_scratch(nb, world[3].shape[0])
-    touch = scratch[1]
+    scratch = make_scratch(nb, world.sup_i.shape[0])
+    touch = scratch.touch
     for k in range(base.shape[0]):
         fx, fy, sx, sy = world_sample(world, scratch, s0 + k, base[k, 0], base[k, 1])
         out_force[k, 0] = sx

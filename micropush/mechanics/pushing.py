@@ -43,9 +43,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from micropush.errors import MechanicsError
-from micropush.mechanics._pushing_kernel import _update_friction, step_block
+from micropush.mechanics._pushing_kernel import PAR, WorldArrays, _update_friction, step_block
 from micropush.mechanics.geometry import FloatArray, as_ccw_about_centroid, is_convex
 from micropush.mechanics.supports import Supports
+from micropush.slots import pack
 
 GRAVITY = 9.80665  # m/s^2
 
@@ -228,22 +229,21 @@ class PushingWorld:
         period_touch = 2 * math.pi * math.sqrt(m_min / max(k_tip, 4.0 * params.object_stiffness))
         nsub_touch = max(nsub, math.ceil(params.dt_s / (period_touch / 6)))
         pu = params.pusher
-        self.par = np.array(
-            [
-                params.dt_s,
-                pu.lateral_stiffness,
-                pu.axial_stiffness,
-                pu.tip_friction,
-                params.object_stiffness,
-                params.object_friction,
-                params.field_every,
-                nsub,
-                ages.pop(),
-                1e-6,
-                self._field_norm,
-                5e-6,
-                nsub_touch,
-            ]
+        self.par = pack(
+            PAR,
+            dt=params.dt_s,
+            kx=pu.lateral_stiffness,
+            ky=pu.axial_stiffness,
+            mu_c=pu.tip_friction,
+            k_obj=params.object_stiffness,
+            mu_obj=params.object_friction,
+            field_every=params.field_every,
+            nsub=nsub,
+            ageing_time=ages.pop(),
+            v_reg=1e-6,
+            field_norm=self._field_norm,
+            v_stick=5e-6,
+            nsub_touch=nsub_touch,
         )
         self.samples = 0
         _update_friction(
@@ -344,35 +344,8 @@ class PushingWorld:
         self.samples += n
         return PushBlock(out_force, out_pose, out_contact, out_touch, out_slip, out_contact_force)
 
-    def state_arrays(self) -> tuple[np.ndarray, ...]:
-        """The world's state and parameter arrays, in the order the compiled
+    def state_arrays(self) -> WorldArrays:
+        """The world's state and parameter arrays, by name, as the compiled
         :func:`~micropush.mechanics._pushing_kernel.world_sample` takes them; it updates
         them in place."""
-        return (
-            self.body_f,
-            self.body_i,
-            self.body_p,
-            self.sup_i,
-            self.sstart,
-            self.scount,
-            self.sup_f,
-            self.verts,
-            self.vstart,
-            self.vcount,
-            self.walls,
-            self.tip_f,
-            self.tip_i,
-            self.fk,
-            self.fw,
-            self.fphi,
-            self.famp,
-            self.jm,
-            self.ak,
-            self.fbroad,
-            self.qwarm,
-            self.jt,
-            self.js,
-            self.jf,
-            self.counters,
-            self.par,
-        )
+        return WorldArrays(**{name: getattr(self, name) for name in WorldArrays._fields})

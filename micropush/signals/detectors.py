@@ -39,7 +39,6 @@ meanwhile), since the break-away peak that follows every contact is not an obsta
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -52,43 +51,11 @@ from micropush.errors import ConfigError, Issue
 from micropush.events import Event
 from micropush.facts import SAMPLE_RATE_HZ
 from micropush.signals.context import Context, ema_alpha
+from micropush.slots import extends, pack, slots
 from micropush.spec.detectors import DETECTOR_SPECS
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).
 LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
-
-
-def slots(name: str, fields: str) -> Any:
-    """A table of named slots: a named tuple whose field ``f`` holds the index of slot
-    ``f`` (``slots("S", "a b").b == 1``). A kernel reads its state and its parameters
-    by these names (numba compiles a global named tuple as constants), and the Python
-    side builds the parameters by name through the same table (:func:`pack`), so no slot
-    number is written anywhere else."""
-    names = fields.split()
-    return namedtuple(name, names)(*range(len(names)))  # type: ignore[misc]  # built from the names
-
-
-def pack(table: Any, **values: float) -> npt.NDArray[np.float64]:
-    """The parameter array of a kernel whose slots ``table`` names, from one value per
-    slot name (booleans as 0/1). Raises TypeError for a name missing or unknown."""
-    names = tuple(table._fields)
-    missing = sorted(set(names) - set(values))
-    unknown = sorted(set(values) - set(names))
-    if missing or unknown:
-        raise TypeError(
-            f"{type(table).__name__}: missing {', '.join(missing) or 'none'}, "
-            f"unknown {', '.join(unknown) or 'none'}"
-        )
-    return np.array([float(values[n]) for n in names], dtype=np.float64)
-
-
-def _extends(table: Any, base: Any) -> Any:
-    """``table``, checked to keep each slot of ``base`` where ``base`` has it (the shared
-    helpers below read those slots by ``base``'s names)."""
-    for name, index in zip(base._fields, base, strict=True):
-        if not name.startswith("own_") and getattr(table, name) != index:
-            raise AssertionError(f"{type(table).__name__}.{name} is not at slot {index}")
-    return table
 
 
 #: The state the contact hysteresis (:func:`_touch`) and its filter (:func:`_filter`)
@@ -129,7 +96,7 @@ def _fast_slow(st, v, a_fast, a_slow, a_pre, arm_n, floor):
 
 
 #: The ratio kernel's state and parameters.
-RATIO_STATE = _extends(
+RATIO_STATE = extends(
     slots("RatioState", "fast slow armed above refractory started"), FAST_SLOW_STATE
 )
 RATIO_PARAMS = slots("RatioParams", "a_fast a_slow a_pre ratio floor rising arm_n refr_n rearm")
@@ -223,7 +190,7 @@ def _filter(st, v, a):
 #: slip intervals; samples above the stop level since the last slip; the mean slip
 #: drop; the last slip peak; the force averaged over a few slip intervals; the
 #: plateau's bar.
-ENVELOPE_STATE = _extends(
+ENVELOPE_STATE = extends(
     slots(
         "EnvelopeState",
         "fast in_contact release started peak envelope armed above since_slip interval "
@@ -474,7 +441,7 @@ def _envelope_run(x, st, p):
 
 
 #: The CUSUM kernel's state and parameters.
-CUSUM_STATE = _extends(
+CUSUM_STATE = extends(
     slots("CusumState", "fast slow sum above refractory started"), FAST_SLOW_STATE
 )
 CUSUM_PARAMS = slots("CusumParams", "a_fast a_slow a_pre drift limit floor sign arm_n refr_n")
@@ -506,9 +473,7 @@ def _cusum_run(x, st, p):
 
 
 #: The level kernel's state and parameters.
-LEVEL_STATE = _extends(
-    slots("LevelState", "fast in_contact release started contact_n"), TOUCH_STATE
-)
+LEVEL_STATE = extends(slots("LevelState", "fast in_contact release started contact_n"), TOUCH_STATE)
 LEVEL_PARAMS = slots("LevelParams", "a on off hold_n rising zk")
 
 
@@ -528,7 +493,7 @@ def _level_run(x, st, p):
 
 
 #: The break-away kernel's state and parameters.
-BREAK_STATE = _extends(
+BREAK_STATE = extends(
     slots("BreakState", "fast in_contact release started peak done contact_n"), TOUCH_STATE
 )
 BREAK_PARAMS = slots("BreakParams", "a on off hold_n drop drop_min zk")
@@ -1223,7 +1188,5 @@ __all__ = [
     "RatioDetector",
     "ThresholdDetector",
     "detect_all",
-    "pack",
     "settings",
-    "slots",
 ]

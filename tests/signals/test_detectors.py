@@ -41,8 +41,6 @@ from micropush.signals.detectors import (
     LevelDetector,
     RatioDetector,
     ThresholdDetector,
-    pack,
-    slots,
 )
 from micropush.spec.detectors import (
     BreakAwayDetectorSpec,
@@ -1776,11 +1774,6 @@ def test_a_plateau_needs_stick_slip_that_peaks_above_its_mean() -> None:
 
 
 def test_kernel_parameters_are_built_by_name_through_the_kernels_table() -> None:
-    table = slots("T", "a b c")
-    assert (table.a, table.b, table.c) == (0, 1, 2)
-    assert pack(table, c=3.0, a=1.0, b=True).tolist() == [1.0, 1.0, 3.0]
-    with pytest.raises(TypeError, match="missing c, unknown d"):
-        pack(table, a=1.0, b=2.0, d=4.0)
     for det in (
         LevelDetector("l", "contact", RATE_HZ),
         EnvelopeDetector("e", "obstacle", RATE_HZ),

@@ -15,10 +15,14 @@ sample and event row on which it last fired (-1: not yet in this move).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from micropush.hardware.sim.sensor import sensor_sample
-from micropush.hardware.sim.stage import stage_sample
+from micropush.hardware.sim.stage import AXIS_STATE, stage_sample
 from micropush.mechanics._pushing_kernel import world_sample
 from micropush.signals.bank import ENDS_MOVE, SAFETY, bank_sample
 
@@ -30,8 +34,15 @@ __all__ = [
     "CTL_GUARD_ON",
     "CTL_LATENCY",
     "CTL_STOP_AT",
+    "GuardArrays",
+    "LoopOutputs",
+    "SensorArrays",
+    "StageArrays",
     "run_block",
 ]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 (
     CTL_STOP_AT,
@@ -44,49 +55,78 @@ __all__ = [
 ) = range(7)
 
 
-@njit(cache=True, nogil=True)
-def run_block(
-    n,
-    s0,
-    dt,
-    traj,
-    ax,
-    ap,
-    ctl,
-    world,
-    scratch,
-    sens_st,
-    sens_p,
-    z,
-    zs,
-    zp,
-    codes,
-    params,
-    states,
-    sig,
-    stops,
-    xs,
-    ts,
-    ev_out,
-    o_force,
-    o_stage,
-    o_actual,
-    o_spring,
-    o_pose,
-    o_contact,
-    o_obstacle,
-    o_slip,
-    o_zero,
-):
-    """Step ``n`` samples from run-wide sample ``s0`` (see the module docstring).
+class StageArrays(NamedTuple):
+    """The stage model's state and parameters (:class:`~.stage.XYStage`)."""
 
-    Returns the number of event rows the device guard wrote to ``ev_out``. It runs
+    traj: FloatArray
+    ax: FloatArray
+    ap: FloatArray
+
+
+class SensorArrays(NamedTuple):
+    """The force sensor model's state, its coefficients and the block's random draws
+    (:class:`~.sensor.ForceSensor`)."""
+
+    state: FloatArray
+    coefficients: FloatArray
+    draws: FloatArray
+
+
+class GuardArrays(NamedTuple):
+    """The device guard's detector bank (:class:`~micropush.signals.bank.DetectorBank`):
+    the zero's state and parameters, the kernels' codes, parameters, states and signals,
+    what each detector's event does to the stage (:meth:`~DetectorBank.stops`), two
+    one-sample scratch arrays, and the event rows it writes."""
+
+    zero_state: FloatArray
+    zero_params: FloatArray
+    codes: IntArray
+    params: FloatArray
+    states: FloatArray
+    signals: IntArray
+    stops: npt.NDArray[np.int8]
+    xs: FloatArray
+    ts: FloatArray
+    events: FloatArray
+
+
+class LoopOutputs(NamedTuple):
+    """What the loop writes per sample: the force reading (N), the reported stage and the
+    carriage (m), the cantilever's true force (N), every body's pose, the contact,
+    obstacle and slip flags, and the zero the guard used (N)."""
+
+    force: FloatArray
+    stage: FloatArray
+    actual: FloatArray
+    spring: FloatArray
+    pose: FloatArray
+    contact: npt.NDArray[np.int8]
+    obstacle: npt.NDArray[np.int8]
+    slipping: npt.NDArray[np.int8]
+    zero: FloatArray
+
+
+@njit(cache=True, nogil=True)
+def run_block(n, s0, dt, stage, ctl, world, scratch, sensor, guard, out):
+    """Step ``n`` samples from run-wide sample ``s0`` (see the module docstring):
+    ``stage`` a :class:`StageArrays`, ``ctl`` the control state, ``world`` the
+    :class:`~micropush.mechanics._pushing_kernel.WorldArrays` and ``scratch`` their work
+    arrays, ``sensor`` a :class:`SensorArrays`, ``guard`` a :class:`GuardArrays` and
+    ``out`` the :class:`LoopOutputs`.
+
+    Returns the number of event rows the device guard wrote to ``guard.events``. It runs
     without the GIL, so an emulated target's link threads go on while it computes.
     """
-    body_f = world[0]
-    body_i = world[1]
-    tip_i = world[12]
-    touch = scratch[1]
+    traj, ax, ap = stage.traj, stage.ax, stage.ap
+    sens_st, sens_p, z = sensor.state, sensor.coefficients, sensor.draws
+    zs, zp, codes, params = guard.zero_state, guard.zero_params, guard.codes, guard.params
+    states, sig, stops, xs, ts = guard.states, guard.signals, guard.stops, guard.xs, guard.ts
+    ev_out = guard.events
+    act, rep = AXIS_STATE.actual, AXIS_STATE.reported
+    body_f = world.body_f
+    body_i = world.body_i
+    tip_i = world.tip_i
+    touch = scratch.touch
     nb = body_f.shape[0]
     guard_on = ctl[CTL_GUARD_ON] != 0.0
     n_ev = 0
@@ -98,7 +138,7 @@ def run_block(
             ctl[CTL_ENDED] = ended
             ctl[CTL_END_SAMPLE] = g
             ctl[CTL_STOP_AT] = -1.0
-        sy = world_sample(world, scratch, g, ax[0, 3], ax[1, 3])[3]
+        sy = world_sample(world, scratch, g, ax[0, act], ax[1, act])[3]
         f = sensor_sample(sy, z[k, 0], z[k, 1], sens_st, sens_p)
         zero = 0.0
         if guard_on:
@@ -121,17 +161,17 @@ def run_block(
                     at = g + ctl[CTL_LATENCY]
                     if ctl[CTL_STOP_AT] < 0.0 or at < ctl[CTL_STOP_AT]:
                         ctl[CTL_STOP_AT] = at
-        o_force[k] = f
-        o_zero[k] = zero
-        o_spring[k] = sy
+        out.force[k] = f
+        out.zero[k] = zero
+        out.spring[k] = sy
         for i in range(2):
-            o_stage[k, i] = ax[i, 4]
-            o_actual[k, i] = ax[i, 3]
+            out.stage[k, i] = ax[i, rep]
+            out.actual[k, i] = ax[i, act]
         for b in range(nb):
-            o_pose[k, b, 0] = body_f[b, 0]
-            o_pose[k, b, 1] = body_f[b, 1]
-            o_pose[k, b, 2] = body_f[b, 2]
-        o_contact[k] = tip_i[0] + 1
-        o_obstacle[k] = touch[0]
-        o_slip[k] = body_i[0, 0]
+            out.pose[k, b, 0] = body_f[b, 0]
+            out.pose[k, b, 1] = body_f[b, 1]
+            out.pose[k, b, 2] = body_f[b, 2]
+        out.contact[k] = tip_i[0] + 1
+        out.obstacle[k] = touch[0]
+        out.slipping[k] = body_i[0, 0]
     return n_ev

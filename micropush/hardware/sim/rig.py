@@ -42,6 +42,10 @@ from micropush.hardware.sim.loop import (
     CTL_GUARD_ON,
     CTL_LATENCY,
     CTL_STOP_AT,
+    GuardArrays,
+    LoopOutputs,
+    SensorArrays,
+    StageArrays,
     run_block,
 )
 from micropush.hardware.sim.sensor import ForceSensor, ForceSensorParams
@@ -368,55 +372,53 @@ class SimulatedRig(RigBase):
         """Step the fast loop ``n`` samples forward and return what a rig measures."""
         s0 = first_sample
         nb = self.world.n_bodies
-        force = np.empty(n)
-        stage = np.empty((n, 2))
-        actual = np.empty((n, 2))
-        spring = np.empty(n)
-        poses = np.empty((n, nb, 3))
-        contact = np.empty(n, dtype=np.int8)
-        obstacle = np.empty(n, dtype=np.int8)
-        slipping = np.empty(n, dtype=np.int8)
-        zero = np.zeros(n)
+        out = LoopOutputs(
+            force=np.empty(n),
+            stage=np.empty((n, 2)),
+            actual=np.empty((n, 2)),
+            spring=np.empty(n),
+            pose=np.empty((n, nb, 3)),
+            contact=np.empty(n, dtype=np.int8),
+            obstacle=np.empty(n, dtype=np.int8),
+            slipping=np.empty(n, dtype=np.int8),
+            zero=np.zeros(n),
+        )
         bank = self._bank
         guard_on = bank is not None and self.device_guard
         self._ctl[CTL_GUARD_ON] = 1.0 if guard_on else 0.0
         if bank is None:
             bank = _EMPTY_BANK
-        ev_out = np.empty((n * len(bank.codes) if guard_on else 0, 4))
+        guard = GuardArrays(
+            zero_state=bank.zero_state,
+            zero_params=bank.zero_params,
+            codes=bank.codes,
+            params=bank.params,
+            states=bank.states,
+            signals=bank.signals,
+            stops=self._stops if guard_on else _NO_STOPS,
+            xs=np.empty(1),
+            ts=np.empty(1),
+            events=np.empty((n * len(bank.codes) if guard_on else 0, 4)),
+        )
         self._ctl[CTL_STOP_AT] = float(self.xy.stop_at)
+        sensor = SensorArrays(self.sensor.state, self.sensor.coefficients, self.sensor.draws(n))
+        stage_arrays = StageArrays(self.xy.traj, self.xy.ax, self.xy.ap)
         n_ev = run_block(
             n,
             s0,
             self.dt,
-            self.xy.traj,
-            self.xy.ax,
-            self.xy.ap,
+            stage_arrays,
             self._ctl,
             self._world_arrays,
             self._scratch,
-            self.sensor.state,
-            self.sensor.coefficients,
-            self.sensor.draws(n),
-            bank.zero_state,
-            bank.zero_params,
-            bank.codes,
-            bank.params,
-            bank.states,
-            bank.signals,
-            self._stops if guard_on else _NO_STOPS,
-            np.empty(1),
-            np.empty(1),
-            ev_out,
-            force,
-            stage,
-            actual,
-            spring,
-            poses,
-            contact,
-            obstacle,
-            slipping,
-            zero,
+            sensor,
+            guard,
+            out,
         )
+        ev_out = guard.events
+        force, stage, actual, spring = out.force, out.stage, out.actual, out.spring
+        poses, contact, obstacle, slipping = out.pose, out.contact, out.obstacle, out.slipping
+        zero = out.zero
         self.xy.stop_at = int(self._ctl[CTL_STOP_AT])
         self.xy.samples = s0 + n
         t = self.times(s0, n)

@@ -44,10 +44,14 @@ import numpy.typing as npt
 from numba import njit
 
 from micropush.errors import HardwareError, SafetyViolation
+from micropush.slots import pack, slots
 
 __all__ = [
     "ARRIVED",
+    "AXIS_PARAMS",
+    "AXIS_STATE",
     "STOPPED",
+    "TRAJECTORY",
     "WHY_DURATION",
     "WHY_NONE",
     "WHY_SILENCE",
@@ -70,10 +74,22 @@ WHY_NONE, WHY_DURATION, WHY_TRAVEL, WHY_SILENCE = 0, 1, 2, 3
 # of the resolution counts as that step despite the rounding of the division.
 _STEP_TOLERANCE = 1e-9
 
-# trajectory state: moving, start x/y, target x/y, distance, speed, acceleration, path
-# position, path speed, stopping; a stream's: streaming, velocity x/y, command x/y, command
-# mode (0 velocity, 1 point), samples since the last command, timeout and samples left
-# (samples), box (x min, x max, y min, y max), why it ended, the x and y accelerations
+#: The trajectory's state: moving, start x/y, target x/y, distance, speed, acceleration,
+#: path position, path speed, stopping; a stream's: streaming, velocity x/y, command x/y,
+#: command mode (0 velocity, 1 point), samples since the last command, timeout and
+#: samples left (samples), box (x min, x max, y min, y max), why it ended, the x and y
+#: accelerations.
+TRAJECTORY = slots(
+    "Trajectory",
+    "moving sx sy tx ty dist vmax acc s v stopping stream vx vy cx cy cmode silent timeout "
+    "left bx0 bx1 by0 by1 why accx accy",
+)
+#: Each axis' state: setpoint, steps, play, actual (the carriage), reported.
+AXIS_STATE = slots("AxisState", "setpoint steps play actual reported")
+#: Each axis' parameters: resolution, half backlash, servo coefficient per sample,
+#: readout (0 steps, 1 sensor).
+AXIS_PARAMS = slots("AxisParams", "resolution half servo readout")
+
 (
     _MOVING,
     _SX,
@@ -102,12 +118,10 @@ _STEP_TOLERANCE = 1e-9
     _WHY,
     _ACCX,
     _ACCY,
-) = range(27)
-_TRAJ_SLOTS = 27
-# axis state: setpoint, steps, play, actual, reported
-_SET, _STEPS, _PLAY, _ACT, _REP = range(5)
-# axis parameters: resolution, half backlash, servo coefficient per sample, readout
-_RES, _HALF, _SERVO, _READ = range(4)
+) = TRAJECTORY
+_TRAJ_SLOTS = len(TRAJECTORY)
+_SET, _STEPS, _PLAY, _ACT, _REP = AXIS_STATE
+_RES, _HALF, _SERVO, _READ = AXIS_PARAMS
 
 
 @njit(cache=True, inline="always")
@@ -196,8 +210,9 @@ def stage_sample(traj, ax, ap, dt, stop):
     """Advance the stage by one sample of ``dt`` s; ``stop`` starts slowing down.
 
     Returns 0, or :data:`ARRIVED` / :data:`STOPPED` when the trajectory ended with
-    this sample. ``traj``, ``ax`` (2 x 5) and ``ap`` (2 x 4) are the state and parameter
-    arrays of :class:`XYStage`.
+    this sample. ``traj`` (:data:`TRAJECTORY`), ``ax`` (2 axes x :data:`AXIS_STATE`) and
+    ``ap`` (2 axes x :data:`AXIS_PARAMS`) are the state and parameter arrays of
+    :class:`XYStage`.
     """
     ended = 0
     if traj[_MOVING] == 1.0 and traj[_STREAM] == 1.0:
@@ -358,16 +373,19 @@ class XYStage:
         for name, p, v in zip("xy", self.axes, start_xy, strict=True):
             self._check_travel(name, p, float(v))
         self.traj = np.zeros(_TRAJ_SLOTS)
-        self.ax = np.zeros((2, 5))
-        self.ap = np.zeros((2, 4))
+        self.ax = np.zeros((2, len(AXIS_STATE)))
+        self.ap = np.zeros((2, len(AXIS_PARAMS)))
         for i, p in enumerate(self.axes):
             q = _quantise(float(start_xy[i]), p.resolution_m)
-            self.ax[i] = (float(start_xy[i]), q, q, q, q)
-            self.ap[i] = (
-                p.resolution_m,
-                0.5 * p.backlash_m,
-                1.0 - math.exp(-2.0 * math.pi * p.bandwidth_Hz * dt),
-                0.0 if p.readout == "steps" else 1.0,
+            self.ax[i] = pack(
+                AXIS_STATE, setpoint=float(start_xy[i]), steps=q, play=q, actual=q, reported=q
+            )
+            self.ap[i] = pack(
+                AXIS_PARAMS,
+                resolution=p.resolution_m,
+                half=0.5 * p.backlash_m,
+                servo=1.0 - math.exp(-2.0 * math.pi * p.bandwidth_Hz * dt),
+                readout=p.readout != "steps",
             )
         #: Global sample from which the trajectory slows down to a stop (-1: none).
         self.stop_at = -1
