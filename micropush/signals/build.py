@@ -8,7 +8,7 @@ from typing import Any
 from micropush.facts import SensorFacts
 from micropush.signals.bank import DetectorBank
 from micropush.signals.baseline import BaselineTracker
-from micropush.signals.detectors import KINDS, Detector, ThresholdDetector
+from micropush.signals.detectors import DETECTOR_KINDS, Detector, ThresholdDetector
 
 __all__ = ["baseline_tracker", "build_detectors", "detector_from_spec", "guard_bank"]
 
@@ -21,7 +21,7 @@ def detector_from_spec(name: str, spec: Any, sample_rate_Hz: float) -> Detector:
         return ThresholdDetector(
             name, spec.event, settings["threshold"], sample_rate_Hz=sample_rate_Hz
         )
-    return KINDS[spec.kind](name, spec.event, sample_rate_Hz, **settings)
+    return DETECTOR_KINDS[spec.kind].detector(name, spec.event, sample_rate_Hz, **settings)
 
 
 def build_detectors(specs: Mapping[str, Any], sample_rate_Hz: float) -> dict[str, Detector]:

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -52,7 +53,15 @@ from micropush.events import Event
 from micropush.facts import SAMPLE_RATE_HZ
 from micropush.signals.context import Context, ema_alpha
 from micropush.slots import extends, pack, slots
-from micropush.spec.detectors import DETECTOR_SPECS
+from micropush.spec.base import SpecModel
+from micropush.spec.detectors import (
+    BreakAwayDetectorSpec,
+    CusumDetectorSpec,
+    EnvelopeDetectorSpec,
+    LevelDetectorSpec,
+    RatioDetectorSpec,
+    ThresholdDetectorSpec,
+)
 
 #: Kernel codes, one per detector kind (run by :mod:`micropush.signals.bank`).
 LEVEL, RATIO, ENVELOPE, CUSUM, BREAK_AWAY, THRESHOLD, FAULT = range(1, 8)
@@ -573,10 +582,9 @@ def detect_all(
 def settings(kind: str, name: str, given: dict[str, Any]) -> dict[str, Any]:
     """A detector kind's settings (SI): the defaults of its YAML spec, ``given`` on top.
 
-    The defaults exist once, in the spec model of each kind
-    (:data:`micropush.spec.detectors.DETECTOR_SPECS`).
+    The defaults exist once, in the spec model of each kind (:data:`DETECTOR_KINDS`).
     """
-    defaults = DETECTOR_SPECS[kind]().model_dump(exclude={"kind", "event"})
+    defaults = DETECTOR_KINDS[kind].spec().model_dump(exclude={"kind", "event"})
     unknown = sorted(set(given) - set(defaults))
     if unknown:
         raise TypeError(f"{name}: unknown {kind} detector setting(s): {', '.join(unknown)}")
@@ -670,7 +678,6 @@ class RatioDetector(Detector):
     ``arm_after``, ``refractory`` (:class:`~micropush.spec.detectors.RatioDetectorSpec`).
     """
 
-    code = RATIO
     state_slots = RATIO_STATE
     param_slots = RATIO_PARAMS
 
@@ -812,7 +819,6 @@ class EnvelopeDetector(_Adaptive):
     which a margin over the fast force would see only once the noise allows.
     """
 
-    code = ENVELOPE
     kind = "envelope"
     state_slots = ENVELOPE_STATE
     param_slots = ENVELOPE_PARAMS
@@ -930,7 +936,6 @@ class CusumDetector(Detector):
     Settings: :class:`~micropush.spec.detectors.CusumDetectorSpec`.
     """
 
-    code = CUSUM
     state_slots = CUSUM_STATE
     param_slots = CUSUM_PARAMS
 
@@ -976,7 +981,6 @@ class LevelDetector(_Adaptive):
 
     state_slots = LEVEL_STATE
     param_slots = LEVEL_PARAMS
-    code = LEVEL
     kind = "level"
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
@@ -1008,7 +1012,6 @@ class BreakAwayDetector(_Adaptive):
 
     state_slots = BREAK_STATE
     param_slots = BREAK_PARAMS
-    code = BREAK_AWAY
     kind = "break_away"
 
     def _validate(self, name: str, p: dict[str, Any]) -> None:
@@ -1064,7 +1067,6 @@ class ThresholdDetector(Detector):
 
     state_slots = THRESHOLD_STATE
     param_slots = THRESHOLD_PARAMS
-    code = THRESHOLD
 
     def __init__(
         self,
@@ -1143,14 +1145,28 @@ class FaultDetector(Detector):
         return k, value
 
 
-#: Detector class by the ``kind`` of its YAML spec.
-KINDS: dict[str, type[Detector]] = {
-    "level": LevelDetector,
-    "ratio": RatioDetector,
-    "envelope": EnvelopeDetector,
-    "cusum": CusumDetector,
-    "break_away": BreakAwayDetector,
+@dataclass(frozen=True)
+class DetectorKind:
+    """One kind of detector a profile may name: its YAML spec model (the one place its
+    settings and their defaults live), its detector class, and its compiled kernel's
+    code (which the bank runs)."""
+
+    spec: type[SpecModel]
+    detector: type[Detector]
+    code: int
+
+
+#: Every kind of detector, by the ``kind`` of its YAML spec: the one table of them.
+DETECTOR_KINDS: dict[str, DetectorKind] = {
+    "threshold": DetectorKind(ThresholdDetectorSpec, ThresholdDetector, THRESHOLD),
+    "level": DetectorKind(LevelDetectorSpec, LevelDetector, LEVEL),
+    "ratio": DetectorKind(RatioDetectorSpec, RatioDetector, RATIO),
+    "envelope": DetectorKind(EnvelopeDetectorSpec, EnvelopeDetector, ENVELOPE),
+    "cusum": DetectorKind(CusumDetectorSpec, CusumDetector, CUSUM),
+    "break_away": DetectorKind(BreakAwayDetectorSpec, BreakAwayDetector, BREAK_AWAY),
 }
+for _kind in DETECTOR_KINDS.values():
+    _kind.detector.code = _kind.code
 
 
 __all__ = [
@@ -1160,6 +1176,7 @@ __all__ = [
     "CUSUM",
     "CUSUM_PARAMS",
     "CUSUM_STATE",
+    "DETECTOR_KINDS",
     "ENVELOPE",
     "ENVELOPE_PARAMS",
     "ENVELOPE_STATE",
@@ -1167,7 +1184,6 @@ __all__ = [
     "FAULT",
     "FAULT_PARAMS",
     "FAULT_STATE",
-    "KINDS",
     "LEVEL",
     "LEVEL_PARAMS",
     "LEVEL_STATE",
@@ -1181,6 +1197,7 @@ __all__ = [
     "BreakAwayDetector",
     "CusumDetector",
     "Detector",
+    "DetectorKind",
     "EnvelopeDetector",
     "FaultDetector",
     "LevelDetector",

@@ -21,7 +21,6 @@ from micropush.spec.actions import (
 from micropush.spec.base import SpecModel
 from micropush.spec.capabilities import required_capabilities, run_problems, settings_problems
 from micropush.spec.detectors import (
-    DETECTOR_SPECS,
     BreakAwayDetectorSpec,
     CusumDetectorSpec,
     DetectorSpec,
@@ -76,7 +75,6 @@ from micropush.spec.scene import (
 from micropush.spec.source import SourceSpec, source_kind, source_kinds
 
 __all__ = [
-    "DETECTOR_SPECS",
     "EVENTS",
     "ActionSpec",
     "ApproachAction",

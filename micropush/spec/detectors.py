@@ -17,7 +17,6 @@ from micropush.spec.base import SpecModel
 from micropush.units import Force, Length, Time
 
 __all__ = [
-    "DETECTOR_SPECS",
     "BreakAwayDetectorSpec",
     "CusumDetectorSpec",
     "DetectorSpec",
@@ -229,16 +228,6 @@ DetectorSpec = Annotated[
     | BreakAwayDetectorSpec,
     Field(discriminator="kind"),
 ]
-
-#: Spec model by detector ``kind``: the one place each kind's default settings live.
-DETECTOR_SPECS: dict[str, type[SpecModel]] = {
-    "threshold": ThresholdDetectorSpec,
-    "level": LevelDetectorSpec,
-    "ratio": RatioDetectorSpec,
-    "envelope": EnvelopeDetectorSpec,
-    "cusum": CusumDetectorSpec,
-    "break_away": BreakAwayDetectorSpec,
-}
 
 
 def default_detectors() -> dict[str, DetectorSpec]:

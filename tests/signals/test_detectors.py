@@ -1794,3 +1794,18 @@ def test_the_shared_helpers_find_their_slots_in_every_kernels_state() -> None:
     for table in (RATIO_STATE, CUSUM_STATE):
         for name in ("fast", "slow", "above", "started"):
             assert getattr(table, name) == getattr(FAST_SLOW_STATE, name)
+
+
+def test_the_detector_kinds_are_one_table_of_spec_class_and_kernel() -> None:
+    from typing import get_args
+
+    from micropush.signals.detectors import DETECTOR_KINDS
+    from micropush.spec.detectors import DetectorSpec
+
+    # every spec a profile may give has its kind in the table, and nothing else has
+    assert set(get_args(get_args(DetectorSpec)[0])) == {k.spec for k in DETECTOR_KINDS.values()}
+    for name, kind in DETECTOR_KINDS.items():
+        assert kind.spec.model_fields["kind"].default == name
+        assert kind.detector.code == kind.code
+    codes = [kind.code for kind in DETECTOR_KINDS.values()]
+    assert len(set(codes)) == len(codes)

@@ -21,7 +21,7 @@ from typing import Any, get_args
 from pydantic import ValidationError
 
 from micropush.hardware.rt.messages import ParamAck, ParamSet, enum_names, value_table
-from micropush.spec.detectors import DETECTOR_SPECS
+from micropush.signals.detectors import DETECTOR_KINDS
 from micropush.spec.profile import BaselineSpec
 
 __all__ = ["MAX_DETECTORS", "GuardParams", "GuardSettings", "guard_params"]
@@ -172,9 +172,9 @@ class GuardParams:
             kind = kinds.get(round(v.get("kind", -1)))
             if kind == "off":
                 continue
-            if kind is None or kind not in DETECTOR_SPECS:
+            if kind is None or kind not in DETECTOR_KINDS:
                 raise ValueError(f"detector slot {slot}: no valid kind")
-            cls = DETECTOR_SPECS[kind]
+            cls = DETECTOR_KINDS[kind].spec
             data: dict[str, Any] = {"kind": kind, "event": events[round(v["event"])]}
             for f, info in cls.model_fields.items():
                 if f in ("kind", "event") or f not in v:

@@ -9,7 +9,7 @@ import pytest
 
 from micropush.events import MOVE_EVENTS, SIGNAL_EVENTS
 from micropush.hardware.rt import COUNTER_BITS, DBC_FILE, database, enum_names, until_events
-from micropush.spec.detectors import DETECTOR_SPECS
+from micropush.signals.detectors import DETECTOR_KINDS
 from micropush.spec.limits import LimitsSpec, TravelSpec
 from micropush.spec.profile import BaselineSpec
 
@@ -88,7 +88,7 @@ def test_fault_codes_cover_what_stops_a_target() -> None:
 def test_parameters_cover_every_detector_setting_and_the_rig_limits() -> None:
     params = set(enum_names("ParamSet", "param"))
     assert enum_names("ParamSet", "param") == enum_names("ParamAck", "param")
-    fields = {f for spec in DETECTOR_SPECS.values() for f in spec.model_fields}
+    fields = {f for kind in DETECTOR_KINDS.values() for f in kind.spec.model_fields}
     assert fields - params == set(), "detector settings without a parameter id"
     baseline = {f"baseline_{f}" for f in BaselineSpec.model_fields}
     assert baseline - params == set()

@@ -46,7 +46,7 @@ from micropush.hardware.status import MoveStatus
 from micropush.loader import resolve_macro, resolve_profile
 from micropush.record import read_signals, read_summary
 from micropush.runtime.session import run_experiment
-from micropush.spec.detectors import DETECTOR_SPECS
+from micropush.signals.detectors import DETECTOR_KINDS
 from micropush.spec.profile import HeartbeatSpec, RtProfileSpec, SimulatedProfileSpec
 
 from .conftest import ROOT
@@ -432,7 +432,7 @@ def test_a_new_load_replaces_the_detectors_of_the_last(
     experiment = near_the_part(push_once, 30e-6)
     emulate(rt_profile, experiment)
     contact = rt_profile.detectors["contact"]
-    hair = DETECTOR_SPECS["threshold"].model_validate(
+    hair = DETECTOR_KINDS["threshold"].spec.model_validate(
         {"kind": "threshold", "event": "obstacle", "threshold": 1e-6}, context={"si": True}
     )
 
