@@ -83,3 +83,35 @@ def test_bench_arguments_out_of_range_are_one_line_and_exit_2(
     out, err = capsys.readouterr()
     assert "Traceback" not in out + err
     assert (out + err).strip().splitlines() == [line]
+
+
+@pytest.mark.parametrize(
+    ("args", "takes"),
+    [
+        (
+            ["bench", "sim", "--moves", "3", "--macro", "x", "--free-air", "5", "--load", "4"],
+            "bench sim takes --runs, --duration, --json",
+        ),
+        (["bench", "stops", "--runs", "3"], "bench stops takes --seeds, --first-seed, --json"),
+        (["bench", "stream", "--n", "3"], "bench stream takes --profile, --first-seed, --json"),
+        (["reproduce", "forces", "--jobs", "2"], "reproduce forces takes --seeds, --json"),
+    ],
+)
+def test_an_option_a_benchmark_does_not_take_is_refused_in_one_line(
+    capsys: pytest.CaptureFixture[str], args: list[str], takes: str
+) -> None:
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unrecognized arguments" in err[0] and err[0].endswith(f"({takes})")
+
+
+def test_each_benchmark_has_a_sub_command_with_its_own_help(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from micropush.bench.commands import BENCHMARKS, REPRODUCTIONS
+
+    for command, table in (("bench", BENCHMARKS), ("reproduce", REPRODUCTIONS)):
+        for name in table:
+            assert main([command, name, "--help"]) == 0
+            out = capsys.readouterr().out
+            assert out.startswith(f"usage: micropush {command} {name}")

@@ -79,6 +79,7 @@ __all__ = [
     "bench_detectors",
     "detector_sets",
     "false_alarm_upper95",
+    "format_page_hinkley",
     "format_report",
     "margin_bound",
     "offset_hidden_losses",
@@ -887,3 +888,11 @@ def tune_page_hinkley(traces: Sequence[Any]) -> dict[str, tuple[str, float, floa
         assert best is not None
         out[event] = best[1]
     return out
+
+
+def format_page_hinkley(chosen: dict[str, tuple[str, float, float, float]]) -> str:
+    """The Page-Hinkley settings :func:`tune_page_hinkley` chose, one line per event."""
+    return "\n".join(
+        f"{event}: mode {s[0]}, delta {s[1]:g} uN, threshold {s[2]:g} uN, alpha {s[3]:g}"
+        for event, s in chosen.items()
+    )

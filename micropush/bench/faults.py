@@ -22,6 +22,7 @@ process and ends it the way the world would:
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import resource
@@ -40,7 +41,11 @@ from micropush.record import SIGNALS_FILE, SUMMARY_FILE, read_summary
 from micropush.report.check import record_problems
 from micropush.resources import DEFAULT_PROFILE, builtin_file
 
-__all__ = ["bench_disk_full", "bench_interrupt"]
+__all__ = [
+    "bench_disk_full",
+    "bench_interrupt",
+    "format_trial",
+]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -242,3 +247,11 @@ def _disk_trial(where: Path, size: int, mode: str) -> dict[str, Any]:
     finally:
         if mounted:
             subprocess.run(["umount", str(where)], check=False)
+
+
+def format_trial(trial: dict[str, object]) -> str:
+    """One trial of ``bench interrupt`` or ``bench diskfull`` as a line: ``ok`` or
+    ``FAIL``, then its figures as JSON."""
+    verdict = "ok  " if trial["passed"] else "FAIL"
+    rest = {k: v for k, v in trial.items() if k != "passed"}
+    return f"{verdict} {json.dumps(rest, default=str)}"

@@ -47,6 +47,7 @@ __all__ = [
     "bench_fuzz",
     "decide",
     "entry",
+    "format_failure",
     "mutate",
     "shipped_files",
     "warm_up",
@@ -467,3 +468,13 @@ def bench_fuzz(
         "max_s": max_s,
         "max_rss_mb": max_rss,
     }
+
+
+def format_failure(name: str, verdict: Verdict) -> str:
+    """An input ``bench fuzz`` found mishandled, as a line: the shipped file it was made
+    from, its exit status and time, and the line of its output that says what went
+    wrong."""
+    lines = verdict.output.strip().splitlines()
+    last = [ln for ln in lines if "internal error" in ln or "Traceback" in ln] or lines[-1:]
+    last = last or [""]
+    return f"FAIL {name}: exit {verdict.status}, {verdict.seconds:.2f} s: {last[0]}"

@@ -42,7 +42,14 @@ from micropush.hardware.rt.rig import RtTargetRig
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.resources import builtin_file
 
-__all__ = ["PROFILES", "bench_profiles", "bench_rig", "cpu_load", "served_rt_profile"]
+__all__ = [
+    "PROFILES",
+    "bench_profiles",
+    "bench_rig",
+    "cpu_load",
+    "format_profiles",
+    "served_rt_profile",
+]
 
 
 def _stats(values_s: list[float]) -> dict[str, float | int]:
@@ -466,3 +473,18 @@ def _row(profile: str, macro: str, ends: list[tuple[str, str]], seeds: range) ->
             if status != "succeeded"
         },
     }
+
+
+def format_profiles(figures: dict[str, Any]) -> str:
+    """The lines ``micropush bench profiles`` prints: each profile's and macro's
+    successes, and why each other run ended as it did."""
+    busy = f", {figures['load']} busy processes" if figures["load"] else ""
+    lines = []
+    for row in figures["rows"]:
+        lines.append(
+            f"{figures['experiment']} with {row['macro']} on {row['profile']}: "
+            f"{row['succeeded']} of {row['runs']} succeeded, {row['aborted']} aborted "
+            f"(seeds {figures['seeds'][0]}-{figures['seeds'][1]}{busy})"
+        )
+        lines += [f"  seed {seed}: {why}" for seed, why in row["reasons"].items()]
+    return "\n".join(lines)

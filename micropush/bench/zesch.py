@@ -50,6 +50,8 @@ __all__ = [
     "Trace",
     "condition_jobs",
     "figure_jobs",
+    "format_conditions",
+    "format_zesch",
     "reproduce_conditions",
     "reproduce_zesch",
     "run_all",
@@ -590,3 +592,37 @@ def zesch_rows(r: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         )
         rows.append((f"{label}: p95 (um, deg)", "-", _p95(pp), _p95(pm)))
     return rows
+
+
+def format_zesch(r: dict[str, Any]) -> str:
+    """The table ``micropush reproduce zesch`` prints of the figures ``r`` holds, and the
+    runs over the force limit."""
+    rows = zesch_rows(r)
+    width = max(len(row[0]) for row in rows)
+    lines = [f"{'figure':<{width}}  {'paper':>22}  {'paper algorithm':>16}  {'micropush':>16}"]
+    lines += [
+        f"{name:<{width}}  {paper:>22}  {alg:>16}  {own:>16}" for name, paper, alg, own in rows
+    ]
+    lines.append(f"runs over the force limit, of all the above: {r['runs_over_force_limit']}")
+    lines += [f"  {group}: {n}" for group, n in r["runs_over_force_limit_by_group"].items()]
+    return "\n".join(lines)
+
+
+def format_conditions(r: dict[str, Any]) -> str:
+    """The table ``micropush reproduce zesch --conditions`` prints: the straight push and
+    the alignment at each operating condition."""
+    width = max(len(name) for name in r)
+    lines = [
+        f"{'condition':<{width}}  {'straight push':>13}  {'p95 um, deg':>12}  {'align':>7}  "
+        f"{'spread um, deg':>15}  {'R moved um':>10}  {'over limit':>10}"
+    ]
+    for name, row in r.items():
+        s, a = row["straight_push"], row["align"]
+        lines.append(
+            f"{name:<{width}}  {s['success_rate']:>13.0%}  "
+            f"{s['error_um_p95']:>5.1f}, {s['error_deg_p95']:>4.2f}  "
+            f"{a['succeeded']:>3}/{a['runs']:<3}  "
+            f"{a['spread_um']:>7.3f}, {a['spread_deg']:>6.4f}  "
+            f"{a['reference_displacement_um_max']:>10.2f}  {row['runs_over_force_limit']:>10}"
+        )
+    return "\n".join(lines)

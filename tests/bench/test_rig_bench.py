@@ -66,11 +66,13 @@ def test_the_two_process_target_keeps_its_heartbeat_on_a_busy_machine() -> None:
 
 def test_bench_profiles_refuses_what_it_cannot_run(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "profiles", "--profile", "nope"]) == 2
-    assert "--profile: expected one of simulated, pi_p611_e727, rt_target_can, got 'nope'" in (
-        capsys.readouterr().err
-    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "command line: --profile: invalid choice: 'nope' "
+        "(choose from 'simulated', 'pi_p611_e727', 'rt_target_can')"
+    ]
     assert main(["bench", "profiles", "--load", "-1"]) == 2
-    assert "--load: expected 0 or more" in capsys.readouterr().err
+    assert "command line: --load: expected at least 0 busy processes" in capsys.readouterr().err
     with pytest.raises(ValueError, match="profiles"):
         bench_profiles("push_once", runs=1, profiles=())
 
