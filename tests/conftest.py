@@ -1,4 +1,13 @@
-"""Fixtures shared by the whole suite."""
+"""Fixtures shared by the whole suite, and how it runs the tests that depend on timing.
+
+A test that depends on wall-clock timing or on an idle machine (an emulator paced to
+the clock, a heartbeat timeout, a benchmark under load) carries the ``timing`` marker:
+a module's ``pytestmark``, or, for a test run on every built-in profile, its run on a
+profile whose rig is paced to the wall clock (PI, the realtime target), which is marked
+here. The suite runs them last, as a step of their own, and a failure among them is
+reported with the timing it saw: how long the test took and the machine's load before
+and after it (``timing seen`` in its report, and a summary at the end of the run).
+"""
 
 from __future__ import annotations
 
@@ -14,9 +23,76 @@ from typing import Any, ClassVar, Literal
 import can
 import can.interfaces.virtual
 import pytest
+from repo_paths import REPO, RepoPaths
 
 from micropush.hardware import registry
 from micropush.spec.profile import ProfileSpec
+
+#: Built-in profiles whose rigs run against the wall clock (their emulators' pace).
+WALL_CLOCK_PROFILES = frozenset({"pi_p611_e727", "rt_target_can"})
+
+_TIMING_FAILURES: list[tuple[str, str]] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "timing: depends on wall-clock timing or an idle machine; runs last, a failure "
+        "reported with the timing it saw",
+    )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark a test's runs on wall-clock profiles ``timing``, and run every ``timing``
+    test after the others (a stable order within each step)."""
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        if callspec is not None and WALL_CLOCK_PROFILES & {
+            v for v in callspec.params.values() if isinstance(v, str)
+        }:
+            item.add_marker(pytest.mark.timing)
+    items.sort(key=lambda item: item.get_closest_marker("timing") is not None)
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    """A failed ``timing`` test's report says how long it took and how busy the machine
+    was before and after it."""
+    if call.when == "setup" and item.get_closest_marker("timing") is not None:
+        item.stash[_LOAD_BEFORE] = _load()
+    outcome = yield
+    report = outcome.get_result()
+    if report.failed and item.get_closest_marker("timing") is not None:
+        seen = (
+            f"{report.when} took {call.duration:.3f} s; before: "
+            f"{item.stash.get(_LOAD_BEFORE, 'unknown')}; after: {_load()}"
+        )
+        report.sections.append(("timing seen", seen))
+        _TIMING_FAILURES.append((item.nodeid, seen))
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    """After the run: the ``timing`` tests that failed, each with the timing it saw."""
+    if not _TIMING_FAILURES:
+        return
+    terminalreporter.section("timing-dependent tests that failed, with the timing seen")
+    for nodeid, seen in _TIMING_FAILURES:
+        terminalreporter.write_line(f"{nodeid}: {seen}")
+
+
+_LOAD_BEFORE = pytest.StashKey[str]()
+
+
+@pytest.fixture(scope="session")
+def repo() -> RepoPaths:
+    """The repository's paths (:data:`repo_paths.REPO`)."""
+    return REPO
+
 
 PROC_SELF = Path("/proc/self")
 

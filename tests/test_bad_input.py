@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 
@@ -70,7 +71,7 @@ def test_wrong_unit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_wrong_unit_via_python_m(tmp_path: Path) -> None:
     path = experiment(tmp_path, {6: '  weight: "2 um"'})
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(REPO.root)}
     proc = subprocess.run(
         [sys.executable, "-m", "micropush", "validate", str(path)],
         capture_output=True,

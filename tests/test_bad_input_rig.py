@@ -11,10 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO.root
 SIMULATED = (ROOT / "hardware_profiles" / "simulated.yaml").read_text()
 
 

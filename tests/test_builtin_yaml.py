@@ -5,13 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_any, load_profile
 from micropush.resources import builtin_dir, builtin_file, builtin_names
 from micropush.spec import ExperimentSpec, MacroSpec, ProfileSpec, SimulatedProfileSpec
 from micropush.spec.detectors import default_detectors
 
-ROOT = Path(__file__).parents[1]
+ROOT = REPO.root
 FOLDERS = {"experiments": ExperimentSpec, "macros": MacroSpec, "hardware_profiles": ProfileSpec}
 FILES = sorted(p for folder in FOLDERS for p in (ROOT / folder).glob("*.yaml"))
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.loader import load_experiment, resolve_profile
@@ -27,7 +28,7 @@ from micropush.record import (
     read_truth,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO.root
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 RUN_FILES = (

@@ -6,11 +6,12 @@ import json
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush import cli
 from micropush.errors import HardwareError
 
-ROOT = Path(__file__).parents[1]
+ROOT = REPO.root
 EXAMPLE = ROOT / "experiments" / "push_once.yaml"
 
 

@@ -6,12 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals, read_truth
 from micropush.runtime import run_experiment
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO.root
 EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))
 
 

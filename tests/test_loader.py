@@ -6,6 +6,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import ConfigError, ResolutionError
 from micropush.loader import (
@@ -274,7 +275,7 @@ def test_resolve_unknown_names_list_builtins() -> None:
 
 
 def test_resolve_macros_collects_the_closure() -> None:
-    spec = load_experiment(Path(__file__).parents[1] / "experiments" / "push_once.yaml")
+    spec = load_experiment(REPO.experiments / "push_once.yaml")
     assert resolve_macros(spec) == {}
     macro_user = ExperimentSpec.model_validate(
         {

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import pytest
 import setuptools
+from repo_paths import REPO
 
-ROOT = Path(__file__).parents[1]
+ROOT = REPO.root
 FOLDERS = ("macros", "experiments", "hardware_profiles")
 EXPECTED = sorted(
     f"micropush/data/{folder}/{p.name}"

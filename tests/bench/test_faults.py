@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
+
 from micropush.bench.faults import bench_disk_full, bench_interrupt
+
+pytestmark = pytest.mark.timing
 
 
 def test_bench_interrupt_short() -> None:

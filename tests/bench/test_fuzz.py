@@ -14,6 +14,8 @@ from hypothesis import strategies as st
 from micropush.bench.fuzz import TIME_LIMIT_S, decide, mutate, shipped_files, warm_up
 from micropush.cli import main
 
+pytestmark = pytest.mark.timing
+
 FILES = shipped_files()
 
 

@@ -12,6 +12,8 @@ from micropush.cli import main
 from micropush.errors import MicropushError
 from micropush.resources import builtin_file
 
+pytestmark = pytest.mark.timing
+
 
 def test_bench_rig_json(capsys: pytest.CaptureFixture[str]) -> None:
     args = ["bench", "rig", "--n", "20", "--moves", "1", "--seconds", "0.5", "--json"]

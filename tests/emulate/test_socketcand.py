@@ -39,6 +39,8 @@ from micropush.hardware.rt import (
     encode_all,
 )
 
+pytestmark = pytest.mark.timing
+
 PEER = Path(__file__).with_name("socketcand_peer.py")
 
 

@@ -8,18 +8,18 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.hardware import Device, Guard, Rig, StreamRequest, check_supports, make_rig
 from micropush.hardware.registry import backend
 from micropush.loader import load_experiment, resolve_profile
 from micropush.resources import builtin_names
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 EXPERIMENT = load_experiment(ROOT / "experiments" / "push_once.yaml")
 PROFILES = [
     n

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import HardwareError
 from micropush.hardware.protocols import (
@@ -23,7 +22,7 @@ from micropush.hardware.sim.rig import SimulatedRig
 from micropush.hardware.status import MoveStatus
 from micropush.loader import load_experiment, resolve_profile
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 
 class OnlyStops:

@@ -8,12 +8,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import ConfigError, HardwareError
 from micropush.hardware import registry
 from micropush.loader import load_experiment, load_profile
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 BACKEND_MODULE = '''
 from typing import ClassVar, Literal

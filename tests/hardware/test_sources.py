@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import ConfigError, HardwareError
 from micropush.hardware.protocols import ForceSource, check_supports
@@ -20,7 +21,7 @@ from micropush.runtime.check import check_profile
 from micropush.runtime.session import run_experiment
 from micropush.spec import SimulatedSourceSpec, source_kind, source_kinds
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 
 SOURCE_MODULE = '''

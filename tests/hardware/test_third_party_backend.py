@@ -10,13 +10,14 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.errors import HardwareError
 from micropush.hardware import registry
 from micropush.loader import load_experiment, load_profile
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 LAB_RIG = '''
 """The bench rig of a lab: its own stage controller (an ideal one here: the setpoint

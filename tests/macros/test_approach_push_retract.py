@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 
 def test_it_pushes_the_part_by_its_distance(micropush_lab) -> None:  # type: ignore[no-untyped-def]

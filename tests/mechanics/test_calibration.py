@@ -6,18 +6,18 @@ chain (stages, cantilever, sensor), read the way the lab read them.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.bench.pushes import force_statistics
 from micropush.loader import load_experiment, load_profile
 from micropush.mechanics.quasistatic import breakaway_force
 from micropush.mechanics.supports import make_supports
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 H = 250e-6
 SQUARE = np.array([[-H, -H], [H, -H], [H, H], [-H, H]])
 OFFSET = 0.2e-3

@@ -8,13 +8,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events
 from micropush.runtime.session import run_experiment
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 PUSH = ROOT / "experiments" / "push_until_obstacle.yaml"
 
 

@@ -6,13 +6,14 @@ import re
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush import cli
 from micropush.loader import load_any, resolve_macro
 from micropush.report.graph import mermaid
 from micropush.spec import MachineSpec, MacroSpec
 
-ROOT = Path(__file__).parents[2]
+ROOT = REPO.root
 FILES = sorted((ROOT / "experiments").glob("*.yaml")) + sorted((ROOT / "macros").glob("*.yaml"))
 NESTED = ROOT / "tests" / "fixtures" / "nested_macro.yaml"
 

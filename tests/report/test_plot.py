@@ -15,6 +15,7 @@ from matplotlib.image import imread
 from matplotlib.patches import Polygon
 from matplotlib.text import Text
 from PIL import Image
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.report.plot import (
@@ -31,7 +32,7 @@ from micropush.report.plot import (
     state_spans,
 )
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PLOTS = (FORCE_FILE, PATH_FILE, POSE_FILE)

@@ -4,16 +4,16 @@ experiment to see which rigs there are and whether one answers."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.loader import load_experiment, resolve_profile
 from micropush.runtime.check import check_profile
 from micropush.spec.profile import FaultSpec
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 EXPERIMENT = load_experiment(ROOT / "experiments" / "push_once.yaml")
 
 

@@ -9,13 +9,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals, read_truth
 from micropush.runtime.session import run_experiment
 from micropush.signals.bank import UNTRACKED_ZERO_S
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+FIXTURES = REPO.fixtures
 DRIFT = 0.05e-6  # N/sqrt(s): five times the default, 0.35 uN std over a 50 s approach
 SEED = 2
 

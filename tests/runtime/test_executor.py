@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import HardwareError
 from micropush.hardware.sim.rig import SimulatedRig
@@ -28,7 +29,7 @@ from micropush.spec.profile import BaselineSpec
 
 from .zero import expected_zero
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 FIXTURES = ROOT / "tests" / "fixtures"
 APPROACH_WAIT = FIXTURES / "approach_wait.yaml"
 SITES = ["device", "host"]

@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals, read_summary, read_truth
 from micropush.runtime import run_experiment
 from micropush.spec.profile import FaultSpec
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 
 def _run(tmp_path: Path, kind: str, at: float):  # type: ignore[no-untyped-def]

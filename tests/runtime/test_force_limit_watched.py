@@ -9,13 +9,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals
 from micropush.resources import builtin_names
 from micropush.runtime.session import run_experiment
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+FIXTURES = REPO.fixtures
 AT_REST = FIXTURES / "force_limit_at_rest.yaml"
 
 

@@ -8,12 +8,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.runtime import run_experiment
 from micropush.spec.experiment import GoalSpec
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 
 def with_goal(**goal: Any) -> Any:

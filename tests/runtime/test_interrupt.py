@@ -25,6 +25,8 @@ from micropush.resources import builtin_file
 from micropush.runtime.interrupt import StopRequest, catch_signals
 from micropush.runtime.session import run_experiment
 
+pytestmark = pytest.mark.timing
+
 PUSH_ONCE = builtin_file("experiments", "push_once")
 
 

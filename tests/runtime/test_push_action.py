@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush import cli
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
@@ -16,7 +17,7 @@ from micropush.record import read_events, read_signals
 from micropush.runtime import run_experiment
 from micropush.spec import PushAction
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 OBLIQUE = ROOT / "tests" / "fixtures" / "oblique_push.yaml"
 OLD_PUSH = """    push:
       action:

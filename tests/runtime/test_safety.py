@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import HardwareError, SafetyViolation
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
@@ -24,7 +25,7 @@ from micropush.signals.bank import DetectorBank
 
 from .zero import tare_zero
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+FIXTURES = REPO.fixtures
 RUN_FILES = (
     "experiment.yaml",
     "profile.yaml",

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import (
@@ -22,7 +23,7 @@ from micropush.units import parse_quantity
 
 from .zero import tare_zero
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+FIXTURES = REPO.fixtures
 
 
 def run(name: str, out: Path, **kwargs: Any) -> tuple[RunResult, Any]:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from repo_paths import REPO
 
 from micropush import cli
 from micropush.errors import ConfigError
@@ -16,7 +17,7 @@ from micropush.record import read_truth
 from micropush.runtime import run_experiment
 from micropush.spec import PiProfileSpec, RtProfileSpec, SettingsSpec, settings_problems
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 OBLIQUE = ROOT / "tests" / "fixtures" / "oblique_push.yaml"
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.record import read_events, read_signals
@@ -13,7 +14,7 @@ from micropush.runtime import run_experiment
 from micropush.signals.build import guard_bank
 from micropush.signals.replay import Mark, marks_from_records, replay
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 
 
 @pytest.mark.parametrize("site", ["device", "host"])

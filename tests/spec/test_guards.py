@@ -8,6 +8,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from micropush import cli
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
@@ -15,7 +16,7 @@ from micropush.runtime import run_experiment
 from micropush.spec import ExpressionError, check_expression, evaluate
 from micropush.spec.expressions import MAX_CHARS, EventView, PoseView
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO.root
 BASE = (ROOT / "experiments" / "push_once.yaml").read_text()
 HEAD = BASE[: BASE.index("# Judged on the camera")]
 

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 from pydantic import ValidationError
+from repo_paths import REPO
 
 import micropush.spec as spec_pkg
 from micropush.errors import ConfigError
@@ -301,7 +302,7 @@ def test_experiment_run_forms() -> None:
 def test_json_dump_round_trips() -> None:
     from micropush.loader import load_experiment, load_macro, load_profile
 
-    root = __import__("pathlib").Path(__file__).parents[2]
+    root = REPO.root
     for spec in (
         load_experiment(root / "experiments" / "push_once.yaml"),
         load_macro(root / "macros" / "approach_push_retract.yaml"),

@@ -29,6 +29,7 @@ from micropush.hardware.pi import (
 )
 
 pytestmark = [
+    pytest.mark.timing,
     pytest.mark.filterwarnings("error::ResourceWarning"),
     pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning"),
 ]

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.emulate.pi_gcs import IDN, GcsEmulator
 from micropush.errors import HardwareError
@@ -26,7 +27,9 @@ from micropush.hardware.pi import GcsClient, GcsError, GcsLimitError, PipythonTr
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.runtime.session import run_experiment
 
-ROOT = Path(__file__).resolve().parents[3]
+pytestmark = pytest.mark.timing
+
+ROOT = REPO.root
 TIMEOUT_S = 0.3
 
 

@@ -16,6 +16,7 @@ from micropush.emulate.pi_gcs import GcsEmulator, main
 from micropush.hardware.pi import GcsClient, GcsTimeout, SerialTransport
 
 pytestmark = [
+    pytest.mark.timing,
     pytest.mark.filterwarnings("error::ResourceWarning"),
     pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning"),
 ]

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.cli import main
 from micropush.emulate.pi_gcs import IDN, GcsEmulator
@@ -38,7 +39,9 @@ from micropush.record import (
 )
 from micropush.runtime.session import run_experiment
 
-ROOT = Path(__file__).resolve().parents[3]
+pytestmark = pytest.mark.timing
+
+ROOT = REPO.root
 PROFILE_FILE = ROOT / "hardware_profiles" / "pi_p611_e727.yaml"
 #: The controller timeout of the rigs under test, s (a local round trip is < 1 ms).
 TIMEOUT_S = 0.2

@@ -5,19 +5,19 @@ child process left behind."""
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
 import can
 import can.interfaces.virtual
 import pytest
+from repo_paths import REPO
 
 from micropush.emulate.rt_target import TargetEmulator
 from micropush.loader import load_experiment, resolve_profile
 from micropush.spec.profile import HeartbeatSpec, RtProfileSpec
 
 #: The repository (its experiments and profiles).
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = REPO.root
 
 
 @pytest.fixture(autouse=True)

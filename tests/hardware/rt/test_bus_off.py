@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+import pytest
 
 from micropush.emulate.rt_target import TargetEmulator
 from micropush.hardware.rt import rig as rt_rig
@@ -18,6 +19,8 @@ from micropush.loader import resolve_macro
 from micropush.record import read_summary
 from micropush.runtime.session import run_experiment
 from micropush.spec.profile import RtProfileSpec
+
+pytestmark = pytest.mark.timing
 
 
 def test_a_host_bus_off_aborts_the_run_and_stops_the_target(

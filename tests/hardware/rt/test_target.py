@@ -51,6 +51,8 @@ from micropush.spec.profile import HeartbeatSpec, RtProfileSpec, SimulatedProfil
 
 from .conftest import ROOT
 
+pytestmark = pytest.mark.timing
+
 Emulate = Callable[..., TargetEmulator]
 
 #: Speed of the guarded and plain moves, m/s.

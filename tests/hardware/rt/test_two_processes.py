@@ -25,6 +25,8 @@ from micropush.record import read_signals, read_summary
 
 from .conftest import ROOT
 
+pytestmark = pytest.mark.timing
+
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 LISTENING = re.compile(r"rt-target emulator listening on 127\.0\.0\.1:(\d+) \(socketcand, .*\)")
 #: How long the emulator may take to start: imports, then its fast loop's kernels.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import can
+import pytest
 
 from micropush.hardware.rt import (
     Decoder,
@@ -19,6 +20,8 @@ from micropush.hardware.rt import (
 )
 
 from .helpers import virtual_bus
+
+pytestmark = pytest.mark.timing
 
 TIMEOUT_S = 1.0
 

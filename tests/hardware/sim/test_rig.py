@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.errors import ConnectionFailed, HardwareError
 from micropush.hardware.block import SampleBlock
@@ -17,7 +17,7 @@ from micropush.hardware.sim.rig import SimulatedRig
 from micropush.loader import load_experiment, resolve_profile
 from micropush.spec.profile import FaultSpec, GuardSpec, RotationStageSpec
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = REPO.root
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 N = 3000
 GAP = 20e-6

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import REPO
 
 from micropush.loader import load_experiment, resolve_macro, resolve_profile
 from micropush.mechanics.geometry import edge_facing, to_body
@@ -18,7 +19,7 @@ from micropush.mechanics.supports import make_supports
 from micropush.record import read_truth
 from micropush.runtime import run_experiment
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = REPO.root
 PUSH_ONCE = ROOT / "experiments" / "push_once.yaml"
 OBLIQUE = ROOT / "tests" / "fixtures" / "oblique_push.yaml"
 
