@@ -16,7 +16,9 @@ import re
 import sys
 import traceback
 from collections.abc import Callable, Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
+
+from pydantic import BaseModel
 
 from micropush.bench.commands import (
     add_bench_arguments,
@@ -63,7 +65,11 @@ def _validate(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- schema
 
-_SCHEMAS = {"experiment": ExperimentSpec, "macro": MacroSpec, "profile": ProfileSpec}
+_SCHEMAS: dict[str, type[BaseModel]] = {
+    "experiment": ExperimentSpec,
+    "macro": MacroSpec,
+    "profile": ProfileSpec,
+}
 
 
 def _schema_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,7 +86,8 @@ def _schema(args: argparse.Namespace) -> int:
         from micropush.hardware.registry import backends
 
         models = tuple(b.profile_spec() for b in backends().values())
-        union = Annotated[Union[models], Field(discriminator="kind")]  # noqa: UP007
+        # a union of the installed kinds' models, known only at run time
+        union: Any = Annotated[Union[models], Field(discriminator="kind")]  # noqa: UP007
         print(json.dumps(TypeAdapter(union).json_schema(), indent=2))
         return EXIT_OK
     print(json.dumps(_SCHEMAS[args.kind].model_json_schema(), indent=2))
@@ -249,7 +256,7 @@ def _quantity_option(text: str, dimension: str, option: str) -> float:
     from micropush.units import UnitError, parse_quantity
 
     try:
-        return parse_quantity(text, dimension)  # type: ignore[arg-type]
+        return parse_quantity(text, dimension)  # type: ignore[arg-type]  # the dimension is one of the names parse_quantity takes
     except UnitError as e:
         raise ConfigError(Issue("command line", 0, 0, option, str(e))) from None
 
@@ -385,6 +392,8 @@ def _check_profile(args: argparse.Namespace) -> int:
 
     profile = resolve_profile(args.profile)
     source = args.experiment or builtin_file("experiments", DEFAULT_EXPERIMENT)
+    if source is None:
+        raise ConfigError(Issue("command line", 0, 0, "--experiment", "no experiment to play"))
     report = check_profile(profile, load_experiment(source))
     for line in report.lines():
         print(line)

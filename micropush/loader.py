@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
 from typing import Any, Literal, TypeVar
@@ -49,10 +49,12 @@ __all__ = [
     "resolve_macro",
     "resolve_macros",
     "resolve_profile",
+    "resolve_profile_of",
 ]
 
 Kind = Literal["experiment", "macro", "profile"]
 Model = TypeVar("Model", bound=BaseModel)
+Profile = TypeVar("Profile", bound=ProfileSpec)
 
 
 class _Loader(yaml.SafeLoader):
@@ -163,8 +165,8 @@ def _read_text(path: FsPath, file: str) -> str:
 def _at_offset(file: str, raw: bytes | str, offset: int, text: str) -> ConfigError:
     """An error at 1-based line and column of ``offset`` in the file's ``raw`` content."""
     newline = b"\n" if isinstance(raw, bytes) else "\n"
-    line = raw.count(newline, 0, offset) + 1  # type: ignore[arg-type]
-    start = raw.rfind(newline, 0, offset) + 1  # type: ignore[arg-type]
+    line = raw.count(newline, 0, offset) + 1  # type: ignore[arg-type]  # raw and newline are both bytes or both str
+    start = raw.rfind(newline, 0, offset) + 1  # type: ignore[arg-type]  # raw and newline are both bytes or both str
     return ConfigError(Issue(file, line, offset - start + 1, "", text))
 
 
@@ -639,7 +641,7 @@ def _other_kinds_field(doc: Document, kind: str, issue: Issue) -> Issue:
     ]
     if not owners:
         return issue
-    own = ", ".join(sorted(backend(kind).profile_spec().model_fields))  # type: ignore[union-attr]
+    own = ", ".join(sorted(backend(kind).profile_spec().model_fields))  # type: ignore[union-attr]  # the kind was checked to have a backend just above
     return Issue(
         issue.file,
         issue.line,
@@ -705,7 +707,11 @@ def load_any(path: str | os.PathLike[str]) -> tuple[Kind, ExperimentSpec | Macro
     """Load an experiment, macro or profile, whichever the file's content says it is."""
     doc = read_document(path)
     kind = detect_kind(doc)
-    loaders = {"experiment": _experiment, "macro": _macro, "profile": _profile}
+    loaders: dict[str, Callable[[Document], ExperimentSpec | MacroSpec | ProfileSpec]] = {
+        "experiment": _experiment,
+        "macro": _macro,
+        "profile": _profile,
+    }
     return kind, loaders[kind](doc)
 
 
@@ -725,6 +731,27 @@ def resolve_profile(
         return _profile_at(str(name_or_path), origin)
     candidate = FsPath(base_dir) / name_or_path
     return _profile_at(str(candidate if candidate.is_file() else name_or_path), origin)
+
+
+def resolve_profile_of(kind: type[Profile], name_or_path: str | os.PathLike[str]) -> Profile:
+    """A profile as :func:`resolve_profile` finds it, which must be of the spec model
+    ``kind`` (say :class:`~micropush.spec.profile.RtProfileSpec`).
+
+    Raises:
+        ConfigError: the profile is of another kind (one line naming both).
+    """
+    profile = resolve_profile(name_or_path)
+    if not isinstance(profile, kind):
+        raise ConfigError(
+            Issue(
+                str(name_or_path),
+                1,
+                1,
+                "kind",
+                f"profile {profile.name!r} is of kind {profile.kind!r}; expected a {kind.__name__}",
+            )
+        )
+    return profile
 
 
 def resolve_macro(

@@ -25,7 +25,7 @@ def slots(name: str, fields: str) -> Any:
     """A table of named slots: a named tuple whose field ``f`` holds the index of slot
     ``f`` (``slots("S", "a b").b == 1``)."""
     names = fields.split()
-    return namedtuple(name, names)(*range(len(names)))  # type: ignore[misc]  # built from the names
+    return namedtuple(name, names)(*range(len(names)))
 
 
 def pack(table: Any, **values: float) -> npt.NDArray[np.float64]:

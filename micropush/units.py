@@ -19,7 +19,7 @@ import functools
 import math
 import re
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 import pint
 from pydantic import PlainSerializer, PlainValidator, ValidationInfo, WithJsonSchema
@@ -49,7 +49,7 @@ __all__ = [
 ]
 
 #: The package's one unit registry; quantities from different registries do not mix.
-ureg = pint.UnitRegistry()
+ureg: pint.UnitRegistry = pint.UnitRegistry()
 
 #: Validation context under which plain numbers are taken as already in SI units.
 SI_CONTEXT: dict[str, bool] = {"si": True}
@@ -167,7 +167,7 @@ def _read(value: str) -> pint.Quantity | str:
     if not text:
         return ""
     try:
-        q = ureg.Quantity(text)
+        q: pint.Quantity = ureg.Quantity(text)
     except Exception:  # pint raises many unrelated types on bad input
         return f'; cannot read "{value}"'
     if not isinstance(q, pint.Quantity) or q.unitless:
@@ -214,7 +214,7 @@ def _validator(dimension: Dimension) -> PlainValidator:
         context = info.context or {}
         numeric = isinstance(value, int | float) and not isinstance(value, bool)
         if context.get("si") and numeric:
-            return float(value)
+            return float(cast(float, value))
         if isinstance(value, str) and value.startswith("$"):
             raise PydanticCustomError(
                 "parameter", "unknown parameter {name}", {"name": repr(value[1:])}

@@ -28,6 +28,7 @@ from micropush.events import Event
 __all__ = [
     "PAGE_HINKLEY",
     "PageHinkleyDetector",
+    "page_hinkley_factory",
     "page_hinkley_set",
     "river_installed",
 ]
@@ -92,6 +93,13 @@ def page_hinkley_set(
     if not river_installed():
         return None
     chosen = settings or PAGE_HINKLEY
-    return {
-        event: (lambda e=event, s=chosen[event]: PageHinkleyDetector(e, *s)) for event in chosen
-    }
+    return {event: page_hinkley_factory(event, chosen[event]) for event in chosen}
+
+
+def page_hinkley_factory(event: str, setting: tuple[str, float, float, float]) -> Callable[[], Any]:
+    """A factory of the Page-Hinkley detector of ``event`` with ``setting``."""
+
+    def make() -> Any:
+        return PageHinkleyDetector(event, *setting)
+
+    return make

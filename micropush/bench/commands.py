@@ -14,7 +14,7 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -138,7 +138,7 @@ def finite(value: object) -> object:
     return value
 
 
-def print_figures(figures: dict[str, object], as_json: bool) -> int:
+def print_figures(figures: Mapping[str, object], as_json: bool) -> int:
     """One ``key: value`` line per figure; with ``as_json`` a last line of strict JSON."""
     for key, value in figures.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")

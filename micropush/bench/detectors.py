@@ -50,7 +50,11 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from micropush.bench.baselines import PageHinkleyDetector, page_hinkley_set, river_installed
+from micropush.bench.baselines import (
+    page_hinkley_factory,
+    page_hinkley_set,
+    river_installed,
+)
 from micropush.bench.traces import (
     CONDITIONS,
     Condition,
@@ -872,9 +876,7 @@ def tune_page_hinkley(traces: Sequence[Any]) -> dict[str, tuple[str, float, floa
                     setting = (mode, delta, threshold, alpha)
                     s = score(
                         traces,
-                        OfflineSet(
-                            {event: lambda e=event, st=setting: PageHinkleyDetector(e, *st)}
-                        ),
+                        OfflineSet({event: page_hinkley_factory(event, setting)}),
                         event,
                     )
                     p95 = s.figures()["delay_ms_p95"]

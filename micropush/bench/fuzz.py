@@ -323,10 +323,10 @@ def _build_rig(path: Path) -> None:
     kind, spec = load_any(path)
     if kind != "experiment":
         return
-    profile = resolve_profile(spec.profile, base_dir=path.parent)  # type: ignore[union-attr]
+    profile = resolve_profile(spec.profile, base_dir=path.parent)  # type: ignore[union-attr]  # an experiment was loaded here, which has a profile
     if profile.kind != "simulated":
         return  # a rig reached over a link: building it would connect, not measure
-    rig = make_rig(profile, spec, spec.seed)  # type: ignore[union-attr]
+    rig = make_rig(profile, spec, spec.seed)  # type: ignore[union-attr]  # an experiment was loaded here, which has a seed
     with rig:
         rig.read(1)
 

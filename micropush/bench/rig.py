@@ -39,8 +39,9 @@ from micropush.emulate.rt_target import TargetEmulator
 from micropush.hardware.registry import make_rig
 from micropush.hardware.rt.messages import EventReport, ParamSet
 from micropush.hardware.rt.rig import RtTargetRig
-from micropush.loader import load_experiment, resolve_macro, resolve_profile
+from micropush.loader import load_experiment, resolve_macro, resolve_profile, resolve_profile_of
 from micropush.resources import builtin_file
+from micropush.spec.profile import PiProfileSpec, RtProfileSpec
 
 __all__ = [
     "PROFILES",
@@ -110,8 +111,8 @@ def _logged_emulator(port: int, seed: int, log: str, scene: str) -> int:
         send(self, msg)
         _stamp_sent(stamps, msg)
 
-    TargetEmulator._handle = logged_handle  # type: ignore[method-assign]
-    TargetEmulator._send = logged_send  # type: ignore[method-assign]
+    TargetEmulator._handle = logged_handle  # type: ignore[method-assign]  # the bench wraps the emulator's methods to stamp them
+    TargetEmulator._send = logged_send  # type: ignore[method-assign]  # the bench wraps the emulator's methods to stamp them
     args = argparse.Namespace(port=port, profile="rt_target_can", scene=scene, seed=seed)
     try:
         return target_module.run(args)
@@ -139,7 +140,7 @@ def served_rt_profile(
             assert proc.stdout is not None
             line = proc.stdout.readline().decode()
             port = int(line.split("127.0.0.1:")[1].split()[0])
-            profile = resolve_profile("rt_target_can")
+            profile = resolve_profile_of(RtProfileSpec, "rt_target_can")
             link = profile.can.model_copy(update={"port": port})
             yield profile.model_copy(update={"can": link}), stamps
         finally:
@@ -154,7 +155,7 @@ def served_rt_profile(
 def _virtual_rt_profile(seed: int = 0) -> Iterator[tuple[Any, list[tuple[str, float, int]]]]:
     """The built-in target profile on a virtual bus with an emulator in this process."""
     stamps: list[tuple[str, float, int]] = []
-    profile = resolve_profile("rt_target_can")
+    profile = resolve_profile_of(RtProfileSpec, "rt_target_can")
     channel = f"bench-rig-{time.monotonic_ns()}"
     link = profile.can.model_copy(
         update={"interface": "virtual", "channel": channel, "host": None, "port": None}
@@ -175,8 +176,8 @@ def _virtual_rt_profile(seed: int = 0) -> Iterator[tuple[Any, list[tuple[str, fl
         send(msg)
         _stamp_sent(stamps, msg)
 
-    emu._handle = logged_handle  # type: ignore[method-assign]
-    emu._send = logged_send  # type: ignore[method-assign]
+    emu._handle = logged_handle  # type: ignore[method-assign]  # the bench wraps the emulator's methods to stamp them
+    emu._send = logged_send  # type: ignore[method-assign]  # the bench wraps the emulator's methods to stamp them
     try:
         with emu:
             yield local, stamps
@@ -198,18 +199,18 @@ def _commands(rig: RtTargetRig, n: int) -> tuple[dict[int, float], dict[int, flo
             answered.setdefault(int(msg.value), time.monotonic())
         dispatch(msg, sent)
 
-    rig._dispatch = stamped  # type: ignore[method-assign]
+    rig._dispatch = stamped  # type: ignore[method-assign]  # the bench wraps the rig's dispatch to stamp it
     try:
         for i in range(1, n + 1):
             sent[i] = time.monotonic()
             rig._request(ParamSet("fault_stall", float(i), 0), ("param", ("fault_stall", 0)))
             rig.read(max(1, round(0.01 * rig.sample_rate_Hz)))
     finally:
-        rig._dispatch = dispatch  # type: ignore[method-assign]
+        rig._dispatch = dispatch  # type: ignore[method-assign]  # the bench wraps the rig's dispatch to stamp it
     return sent, answered
 
 
-def _events(rig: RtTargetRig, moves: int) -> tuple[dict[int, float], list[int]]:
+def _events(rig: RtTargetRig, moves: int) -> tuple[dict[int, float], list[int], list[int]]:
     """Guarded moves into the part; the host's times of each contact event by sample and
     the samples from each event to the stage's stop."""
     profile = rig.profile
@@ -221,7 +222,7 @@ def _events(rig: RtTargetRig, moves: int) -> tuple[dict[int, float], list[int]]:
             received.setdefault(msg.sample, time.monotonic())
         dispatch(msg, sent)
 
-    rig._dispatch = stamped  # type: ignore[method-assign]
+    rig._dispatch = stamped  # type: ignore[method-assign]  # the bench wraps the rig's dispatch to stamp it
     to_stop: list[int] = []
     commanded: list[int] = []
     try:
@@ -255,7 +256,7 @@ def _events(rig: RtTargetRig, moves: int) -> tuple[dict[int, float], list[int]]:
             while not back.done:
                 rig.read(20)
     finally:
-        rig._dispatch = dispatch  # type: ignore[method-assign]
+        rig._dispatch = dispatch  # type: ignore[method-assign]  # the bench wraps the rig's dispatch to stamp it
     return received, commanded, to_stop
 
 
@@ -313,17 +314,24 @@ def _figures(raw: dict[str, Any], sample_rate_Hz: float) -> dict[str, Any]:
     }
 
 
+def _target_rig(profile: Any, experiment: Any) -> RtTargetRig:
+    rig = make_rig(profile, experiment, 0)
+    if not isinstance(rig, RtTargetRig):
+        raise TypeError(f"expected the realtime target's rig, got {type(rig).__name__}")
+    return rig
+
+
 def bench_rig(*, n: int = 500, moves: int = 10, seconds: float = 60.0) -> dict[str, Any]:
     """The realtime target's link figures, over a virtual bus and over loopback TCP."""
     experiment = load_experiment(builtin_file("experiments", "push_once") or "")
     out: dict[str, Any] = {}
     with _virtual_rt_profile() as (profile, stamps):
-        rig = make_rig(profile, experiment, 0)
+        rig = _target_rig(profile, experiment)
         with rig:
             raw = _link(rig, stamps, n, moves, seconds)
         out["virtual"] = _figures(raw, rig.sample_rate_Hz)
     with served_rt_profile(stop_for_log=True) as (profile, log):
-        rig = make_rig(profile, experiment, 0)
+        rig = _target_rig(profile, experiment)
         with rig:
             raw = _link(rig, [], n, moves, seconds)
             rate = rig.sample_rate_Hz
@@ -434,7 +442,7 @@ def bench_profiles(
                 ]
             if "pi_p611_e727" in profiles:
                 with GcsEmulator(0) as emu:
-                    pi = resolve_profile("pi_p611_e727")
+                    pi = resolve_profile_of(PiProfileSpec, "pi_p611_e727")
                     pi = pi.model_copy(
                         update={"controller": pi.controller.model_copy(update={"port": emu.port})}
                     )

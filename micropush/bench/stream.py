@@ -33,9 +33,10 @@ from typing import Any
 import numpy as np
 
 from micropush.events import MOVE_EVENTS, SAFETY_EVENTS, SIGNAL_EVENTS
-from micropush.loader import load_experiment, resolve_macro, resolve_profile
+from micropush.loader import load_experiment, resolve_macro, resolve_profile, resolve_profile_of
 from micropush.record.read import read_events, read_signals
 from micropush.resources import builtin_file
+from micropush.spec.profile import PiProfileSpec
 
 __all__ = [
     "EXPERIMENT",
@@ -155,7 +156,7 @@ def bench_stream(
                 run(name, resolve_profile(name))
             elif name == "pi_p611_e727":
                 with GcsEmulator(0) as emu:
-                    pi = resolve_profile(name)
+                    pi = resolve_profile_of(PiProfileSpec, name)
                     link = pi.controller.model_copy(update={"port": emu.port})
                     run(name, pi.model_copy(update={"controller": link}))
             else:

@@ -180,7 +180,7 @@ def condition(text: str) -> Condition:
                 raise _bad(field, f"expected a number, got {raw!r}") from None
         elif key in _QUANTITIES:
             try:
-                values[key] = parse_quantity(raw, _QUANTITIES[key])  # type: ignore[arg-type]
+                values[key] = parse_quantity(raw, _QUANTITIES[key])  # type: ignore[arg-type]  # each of _QUANTITIES is a dimension parse_quantity takes
             except UnitError as e:
                 raise _bad(field, str(e)) from None
         else:
@@ -585,9 +585,10 @@ def traces_for(
     for i, (scene, seed, seconds) in enumerate(todo):
         if cache is not None:
             key = _cache_key(cond, scene, seed, repr(seconds), base_profile)
-            paths[i] = Path(cache) / f"{cond.name}-{scene}-{seed}-{key}.pkl"
-            if paths[i].is_file():
-                out[i] = pickle.loads(paths[i].read_bytes())
+            path = Path(cache) / f"{cond.name}-{scene}-{seed}-{key}.pkl"
+            paths[i] = path
+            if path.is_file():
+                out[i] = pickle.loads(path.read_bytes())
                 continue
         missing.append(i)
     work = [(base_profile, cond, *todo[i]) for i in missing]
@@ -600,8 +601,8 @@ def traces_for(
         made = [_make(w) for w in work]
     for i, trace in zip(missing, made, strict=True):
         out[i] = trace
-        path = paths[i]
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(pickle.dumps(trace))
+        kept = paths[i]
+        if kept is not None:
+            kept.parent.mkdir(parents=True, exist_ok=True)
+            kept.write_bytes(pickle.dumps(trace))
     return [tr for tr in out if tr is not None]

@@ -162,6 +162,7 @@ def _run(job: Job) -> Run:
     from micropush.record import read_summary, read_truth
     from micropush.runtime import run_experiment
     from micropush.spec import ExperimentSpec
+    from micropush.spec.profile import SimulatedProfileSpec
 
     spec = ExperimentSpec.model_validate(job.data)
     with tempfile.TemporaryDirectory() as tmp:
@@ -172,6 +173,8 @@ def _run(job: Job) -> Run:
 
             profile = condition_profile(profile, job.condition)
         if job.rotation_stage:
+            if not isinstance(profile, SimulatedProfileSpec):
+                raise TypeError(f"a rotation stage needs a simulated profile, got {profile.kind}")
             stage = profile.rotation_stage.model_copy(update={"enabled": True})
             profile = profile.model_copy(update={"rotation_stage": stage})
         run_experiment(spec, profile, resolve_macro, seed=job.seed, out_dir=out)

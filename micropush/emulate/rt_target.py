@@ -350,7 +350,7 @@ class TargetEmulator:
             )
             frame = frames.get(s)
             if frame is not None:
-                self._send(VisionPose(s & 0xFF, tuple(map(float, frame.pose_estimate))))  # type: ignore[arg-type]
+                self._send(VisionPose(s & 0xFF, tuple(map(float, frame.pose_estimate))))  # type: ignore[arg-type]  # a pose estimate is three floats
         for ev in blk.events:
             if ev.type in _REPORTED:
                 value = max(-5.24e-4, min(5.24e-4, ev.value))

@@ -325,7 +325,7 @@ class _Client:
             self.close()
 
 
-class ServerEndpoint(can.BusABC):  # type: ignore[misc]
+class ServerEndpoint(can.BusABC):
     """The bus a server without a bus of its own serves: what is sent on it goes to the
     clients, what they send is received from it. One process, one node: no bus between
     them, so no copy of each frame and no thread to carry it."""
@@ -391,8 +391,13 @@ class SocketcandServer:
                 "need handshake_grace_s >= 0, poll_s > 0, queue_frames >= 1, max_clients >= 1"
             )
         self.channel = channel
-        self._endpoint = ServerEndpoint(self) if bus is None else None
-        self.bus: can.BusABC = self._endpoint if bus is None else bus
+        self._endpoint: ServerEndpoint | None = None
+        self.bus: can.BusABC
+        if bus is None:
+            self._endpoint = ServerEndpoint(self)
+            self.bus = self._endpoint
+        else:
+            self.bus = bus
         self.handshake_grace_s = handshake_grace_s
         self.queue_frames = queue_frames
         self.max_clients = max_clients

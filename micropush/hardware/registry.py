@@ -21,7 +21,7 @@ import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from micropush.errors import HardwareError
 from micropush.hardware.protocols import (
@@ -34,6 +34,9 @@ from micropush.hardware.protocols import (
     StreamingGuard,
     protocol_members,
 )
+
+if TYPE_CHECKING:
+    from micropush.spec.profile import ProfileSpec
 
 __all__ = [
     "BUILTIN",
@@ -69,9 +72,10 @@ class Backend:
         module, _, attr = what.partition(":")
         return getattr(importlib.import_module(module), attr)
 
-    def profile_spec(self) -> type:
+    def profile_spec(self) -> type[ProfileSpec]:
         """The spec model of this kind's profiles."""
-        return self._load(self.spec)
+        spec: type[ProfileSpec] = self._load(self.spec)
+        return spec
 
     @property
     def driver_module(self) -> str | None:

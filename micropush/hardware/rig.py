@@ -77,7 +77,7 @@ class RigBase:
 
     def times(self, first_sample: int, n: int) -> npt.NDArray[np.float64]:
         """The run times (s) of ``n`` samples from run-wide sample ``first_sample``."""
-        return (first_sample + np.arange(1, n + 1)) * self.dt
+        return (first_sample + np.arange(1, n + 1, dtype=np.float64)) * self.dt
 
     # ------------------------------------------------------------------ hooks
 

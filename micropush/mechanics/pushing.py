@@ -163,9 +163,9 @@ class PushingWorld:
             raise MechanicsError("the world needs the pushed part")
         self.params = params
         nb = len(params.bodies)
-        verts = []
-        vstart = []
-        vcount = []
+        verts: list[tuple[float, float]] = []
+        vstart: list[int] = []
+        vcount: list[int] = []
         sup_i = []
         sup_f = []
         self.body_f = np.zeros((nb, 10))
@@ -193,7 +193,7 @@ class PushingWorld:
         ages = {float(b.friction.ageing_time_s) for b in params.bodies}
         if len(ages) != 1:
             raise MechanicsError("all parts must share one ageing time")
-        self.verts = np.ascontiguousarray(np.array(verts, dtype=float))
+        self.verts = np.ascontiguousarray(np.array(verts, dtype=np.float64))
         self.vstart = np.array(vstart, dtype=np.int64)
         self.vcount = np.array(vcount, dtype=np.int64)
         self.sup_i = np.array(sup_i, dtype=np.int64)

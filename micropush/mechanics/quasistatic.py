@@ -49,7 +49,7 @@ def _char_length(p: FloatArray) -> float:
 def support_velocities(points: ArrayLike, twist: ArrayLike) -> FloatArray:
     """Velocity (m/s) of each support point under the twist (vx, vy, omega)."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
-    vx, vy, om = (float(c) for c in twist)
+    vx, vy, om = (float(c) for c in np.asarray(twist, dtype=float))
     return np.stack([vx - om * p[:, 1], vy + om * p[:, 0]], axis=1)
 
 
@@ -77,7 +77,7 @@ def center_of_friction(points: ArrayLike, a: ArrayLike) -> FloatArray:
 
 def center_of_rotation(twist: ArrayLike) -> FloatArray:
     """COR (m) of a twist; infinite components for a pure translation."""
-    vx, vy, om = (float(c) for c in twist)
+    vx, vy, om = (float(c) for c in np.asarray(twist, dtype=float))
     if om == 0.0:
         return np.array([np.inf, np.inf])
     return np.array([-vy / om, vx / om])

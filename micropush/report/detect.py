@@ -101,7 +101,7 @@ def _unit_scale(unit: str, dimension: str, source: str, column: int) -> float:
     from micropush.units import UnitError, parse_quantity
 
     try:
-        return parse_quantity(f"1 {unit}", dimension)  # type: ignore[arg-type]
+        return parse_quantity(f"1 {unit}", dimension)  # type: ignore[arg-type]  # the dimension is one of the names parse_quantity takes
     except UnitError as e:
         raise _bad(source, f"column {column} unit", str(e), 1, column) from None
 

@@ -43,7 +43,7 @@ class _Writer:
         """Draw ``machine`` at ``depth`` (indent), its states, outcomes and edges."""
         pad = "    " * depth
         ids = {name: self.new_id() for name in machine.states}
-        ends = {name: self.new_id() for name in TERMINAL_STATES}
+        ends: dict[str, str] = {name: self.new_id() for name in TERMINAL_STATES}
         for name, state in machine.states.items():
             sid = ids[name]
             if state.use is not None:

@@ -635,7 +635,7 @@ def _draw_state_rows(
             rotation=90,
             color="0.15",
         )
-    names = {}
+    names: dict[int, str] = {}
     for sp in spans:
         names.setdefault(sp.depth, sp.machine.rsplit("/", 1)[-1])
     ax.set_ylim(0, depth)
@@ -943,7 +943,7 @@ def pose_figure(run: RunRecord) -> Figure | None:
             values = np.unwrap(values)
         tt, vv = envelope(t, values * scale)
         ax.plot(tt, vv, color="#c26a00", lw=1.0, label="true", zorder=4)
-        if have_cam:
+        if cam_t is not None and cam_pose is not None and have_cam:
             cam = cam_pose[:, col]
             cam = np.unwrap(cam) if col == 2 else cam
             ax.plot(

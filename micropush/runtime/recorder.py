@@ -669,8 +669,12 @@ class Recorder:
             m, self._pending_frame_rows = self._pending_frame_rows, 0
             start = self._written_frames
             for i, name in enumerate(("t", "pose", "vertices")):
-                parts = [f[i] for f in pending]
-                if parts[0] is None:
+                parts: list[np.ndarray] = []
+                for f in pending:
+                    part = f[i]
+                    if part is not None:
+                        parts.append(part)
+                if len(parts) < len(pending):
                     continue
                 ds = self._frame_ds[name]
                 ds.resize(start + m, axis=0)
@@ -694,7 +698,7 @@ class Recorder:
                 f"No space left on device ({_kB(free)} kB free; the next write needs "
                 f"{_kB(need)} kB and the record keeps {_kB(DISK_RESERVE_BYTES)} kB in reserve)",
             )
-            refused.refused_here = True  # type: ignore[attr-defined]
+            refused.refused_here = True  # type: ignore[attr-defined]  # a mark on the exception, read where it is caught
             raise refused
 
     def _require_open(self, action: str) -> h5py.File:

@@ -321,26 +321,32 @@ def _summary(
     true_pose = truth.last.get("pose_workpiece")
     error = _error(estimate, goal)
     status, reason = _judged(status, reason, error, goal)
-    return Summary(
-        status=status,
-        reason=reason,
-        seed=seed,
-        virtual_time_s=rig.time,
-        wall_time_s=wall,
-        final_pose=_pose(estimate),
-        final_pose_true=_pose(true_pose),
-        goal=None
-        if goal is None
-        else {"x_um": goal.x * 1e6, "y_um": goal.y * 1e6, "theta_deg": math.degrees(goal.theta)},
-        error=error,
-        error_true=_error(true_pose, goal),
-        stops=_stops(profile, ex),
-        max_force_uN=(ex.max_force if ex is not None else 0.0) * 1e6,
-        force_limit_uN=limits.force * 1e6,
-        events=dict(sorted(ex.event_counts.items())) if ex is not None else {},
-        experiment=experiment.name,
-        profile=profile.name,
-        samples=recorder.recorded_samples,
-        frames=recorder.recorded_frames,
-        micropush_version=__version__,
+    return Summary.model_validate(
+        {
+            "status": status,
+            "reason": reason,
+            "seed": seed,
+            "virtual_time_s": rig.time,
+            "wall_time_s": wall,
+            "final_pose": _pose(estimate),
+            "final_pose_true": _pose(true_pose),
+            "goal": None
+            if goal is None
+            else {
+                "x_um": goal.x * 1e6,
+                "y_um": goal.y * 1e6,
+                "theta_deg": math.degrees(goal.theta),
+            },
+            "error": error,
+            "error_true": _error(true_pose, goal),
+            "stops": _stops(profile, ex),
+            "max_force_uN": (ex.max_force if ex is not None else 0.0) * 1e6,
+            "force_limit_uN": limits.force * 1e6,
+            "events": dict(sorted(ex.event_counts.items())) if ex is not None else {},
+            "experiment": experiment.name,
+            "profile": profile.name,
+            "samples": recorder.recorded_samples,
+            "frames": recorder.recorded_frames,
+            "micropush_version": __version__,
+        }
     )

@@ -15,7 +15,7 @@ from pydantic import Field, PlainValidator, WithJsonSchema, model_validator
 from pydantic_core import PydanticCustomError
 
 from micropush.events import EVENT_TYPES
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.spec.quantities import Scalar
 from micropush.units import Angle, Force, Length, Time, Velocity
 
@@ -67,7 +67,7 @@ class TareAction(SpecModel):
     """Average the force signal for ``duration`` (s) and take it as zero."""
 
     kind: Literal["tare"] = "tare"
-    duration: Duration = "20 ms"
+    duration: Duration = written("20 ms")
 
 
 class WaitAction(SpecModel):
@@ -83,7 +83,7 @@ class MoveToAction(SpecModel):
     kind: Literal["move_to"] = "move_to"
     x: Length
     y: Length
-    speed: PositiveVelocity = "1 mm/s"
+    speed: PositiveVelocity = written("1 mm/s")
 
 
 class ApproachAction(SpecModel):
@@ -96,10 +96,10 @@ class ApproachAction(SpecModel):
 
     kind: Literal["approach"] = "approach"
     edge: Literal["near", "far", "left", "right"] = "near"
-    offset: Length = "0 um"
-    standoff: Annotated[Length, Field(ge=0)] = "50 um"
-    speed: PositiveVelocity = "0.2 mm/s"
-    max_distance: Annotated[Length, Field(gt=0)] = "200 um"
+    offset: Length = written("0 um")
+    standoff: Annotated[Length, Field(ge=0)] = written("50 um")
+    speed: PositiveVelocity = written("0.2 mm/s")
+    max_distance: Annotated[Length, Field(gt=0)] = written("200 um")
     until: list[EventName] = Field(default_factory=lambda: ["contact"])
 
 
@@ -110,8 +110,8 @@ class MoveAction(SpecModel):
 
     kind: Literal["move"] = "move"
     distance: Annotated[Length, Field(gt=0)]
-    speed: PositiveVelocity = "0.2 mm/s"
-    alpha: Angle = "0 deg"
+    speed: PositiveVelocity = written("0.2 mm/s")
+    alpha: Angle = written("0 deg")
     until: list[EventName] = Field(default_factory=list)
     max_force: PositiveForce | None = None
 
@@ -132,13 +132,13 @@ class PushAction(SpecModel):
 
     kind: Literal["push"] = "push"
     edge: Literal["near", "far", "left", "right"] = "near"
-    offset: Length = "0 um"
-    alpha: Angle = "0 deg"
+    offset: Length = written("0 um")
+    alpha: Angle = written("0 deg")
     travel: Annotated[Length, Field(gt=0)] | None = None
     dy: Annotated[Length, Field(gt=0)] | None = None
-    speed: PositiveVelocity = "0.2 mm/s"
-    standoff: Annotated[Length, Field(ge=0)] = "50 um"
-    max_distance: Annotated[Length, Field(gt=0)] = "200 um"
+    speed: PositiveVelocity = written("0.2 mm/s")
+    standoff: Annotated[Length, Field(ge=0)] = written("50 um")
+    max_distance: Annotated[Length, Field(gt=0)] = written("200 um")
     until: list[EventName] = Field(default_factory=list)
     max_force: PositiveForce | None = None
     inside_cone: bool = True
@@ -173,12 +173,12 @@ class ProbeAction(SpecModel):
 
     kind: Literal["probe"] = "probe"
     edge: Literal["near", "far", "left", "right"] = "near"
-    offsets: Annotated[list[Length], Field(min_length=2, max_length=16)] = Field(
-        default_factory=lambda: ["-150 um", "0 um", "150 um"]
+    offsets: Annotated[list[Length], Field(min_length=2, max_length=16)] = written(
+        ["-150 um", "0 um", "150 um"]
     )
-    standoff: Annotated[Length, Field(gt=0)] = "30 um"
-    speed: PositiveVelocity = "0.2 mm/s"
-    max_distance: Annotated[Length, Field(gt=0)] = "150 um"
+    standoff: Annotated[Length, Field(gt=0)] = written("30 um")
+    speed: PositiveVelocity = written("0.2 mm/s")
+    max_distance: Annotated[Length, Field(gt=0)] = written("150 um")
 
 
 class EstimateAction(SpecModel):
@@ -225,11 +225,11 @@ class StreamAction(SpecModel):
 
     kind: Literal["stream"] = "stream"
     alphas: Annotated[list[Angle], Field(min_length=1, max_length=64)]
-    speed: PositiveVelocity = "0.2 mm/s"
-    every: Annotated[Time, Field(gt=0)] = "33 ms"
+    speed: PositiveVelocity = written("0.2 mm/s")
+    every: Annotated[Time, Field(gt=0)] = written("33 ms")
     duration: Annotated[Time, Field(gt=0, le=600)]
-    reach: Annotated[Length, Field(gt=0)] = "500 um"
-    timeout: Annotated[Time, Field(gt=0, le=10)] = "100 ms"
+    reach: Annotated[Length, Field(gt=0)] = written("500 um")
+    timeout: Annotated[Time, Field(gt=0, le=10)] = written("100 ms")
     until: list[EventName] = Field(default_factory=list)
     max_force: PositiveForce | None = None
 

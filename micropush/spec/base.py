@@ -8,9 +8,19 @@ number may be infinite or NaN (``.inf`` in YAML): no setting of a lab is.
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict
+from typing import Any
 
-__all__ = ["SpecModel"]
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["SpecModel", "written"]
+
+
+def written(value: object) -> Any:
+    """A field's default as a YAML file would write it (``written("500 um")``): the model
+    validates it like any given value, into the field's type (here 0.0005, metres). As
+    pydantic's own ``Field``, it is typed ``Any`` for the type checker, which cannot know
+    that a quantity's text becomes its SI float."""
+    return Field(default=value)
 
 
 class SpecModel(BaseModel):

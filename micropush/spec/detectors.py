@@ -13,7 +13,7 @@ from pydantic import Field, ValidationInfo, field_validator
 from pydantic_core import PydanticCustomError
 
 from micropush.spec.actions import EventName
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.units import Force, Length, Time
 
 __all__ = [
@@ -56,7 +56,7 @@ class ThresholdDetectorSpec(SpecModel):
 
     kind: Literal["threshold"] = "threshold"
     event: EventName = "contact"
-    threshold: Annotated[Force, Field(ge=0)] = "0.5 uN"
+    threshold: Annotated[Force, Field(ge=0)] = written("0.5 uN")
 
 
 class _AdaptiveSpec(SpecModel):
@@ -72,12 +72,12 @@ class _AdaptiveSpec(SpecModel):
 
     k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 6.0
     k_zero: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
-    floor: PositiveForce = "0.1 uN"
+    floor: PositiveForce = written("0.1 uN")
     release: Annotated[float, Field(gt=0, lt=1)] = 0.5
-    hold: NonNegativeTime = "0.5 ms"
-    hold_travel: Annotated[Length, Field(ge=0)] = "1.5 um"
-    tau_min: PositiveTime = "0.1 ms"
-    tau_max: PositiveTime = "5 ms"
+    hold: NonNegativeTime = written("0.5 ms")
+    hold_travel: Annotated[Length, Field(ge=0)] = written("1.5 um")
+    tau_min: PositiveTime = written("0.1 ms")
+    tau_max: PositiveTime = written("5 ms")
 
     _tau_range = field_validator("tau_max")(_after("tau_min", strict=False))
 
@@ -96,13 +96,13 @@ class RatioDetectorSpec(SpecModel):
 
     kind: Literal["ratio"] = "ratio"
     event: EventName = "obstacle"
-    tau_fast: PositiveTime = "2 ms"
-    tau_slow: PositiveTime = "50 ms"
+    tau_fast: PositiveTime = written("2 ms")
+    tau_slow: PositiveTime = written("50 ms")
     ratio: Annotated[float, Field(gt=1)] = 2.0
-    floor: PositiveForce = "0.3 uN"
+    floor: PositiveForce = written("0.3 uN")
     direction: Direction = "rising"
-    arm_after: NonNegativeTime = "150 ms"
-    refractory: NonNegativeTime = "50 ms"
+    arm_after: NonNegativeTime = written("150 ms")
+    refractory: NonNegativeTime = written("50 ms")
 
     _slow = field_validator("tau_slow")(_after("tau_fast", strict=True))
 
@@ -162,15 +162,15 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     spread_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
     peak_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
     offset_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
-    offset: PositiveForce = "0.05 uN"
-    envelope_travel: Annotated[Length, Field(gt=0)] = "100 um"
-    mean_travel: Annotated[Length, Field(gt=0)] = "10 um"
-    arm_travel: Annotated[Length, Field(gt=0)] = "20 um"
-    settle_travel: Annotated[Length, Field(ge=0)] = "2 um"
-    fire_hold: NonNegativeTime = "0 ms"
-    sustain_travel: Annotated[Length, Field(ge=0)] = "0 um"
+    offset: PositiveForce = written("0.05 uN")
+    envelope_travel: Annotated[Length, Field(gt=0)] = written("100 um")
+    mean_travel: Annotated[Length, Field(gt=0)] = written("10 um")
+    arm_travel: Annotated[Length, Field(gt=0)] = written("20 um")
+    settle_travel: Annotated[Length, Field(ge=0)] = written("2 um")
+    fire_hold: NonNegativeTime = written("0 ms")
+    sustain_travel: Annotated[Length, Field(ge=0)] = written("0 um")
     calm: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
-    calm_travel: Annotated[Length, Field(gt=0)] = "0.3 um"
+    calm_travel: Annotated[Length, Field(gt=0)] = written("0.3 um")
     visible: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 4.0
     rate: Annotated[float, Field(ge=0, lt=1)] = 0.3
     stop_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
@@ -180,10 +180,10 @@ class EnvelopeDetectorSpec(_AdaptiveSpec):
     stop_drop: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.3
     stop_periods: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
     stick_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
-    stick_travel: Annotated[Length, Field(ge=0)] = "0.5 um"
+    stick_travel: Annotated[Length, Field(ge=0)] = written("0.5 um")
     stick_margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.3
     rate_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
-    tau_rate_max: PositiveTime = "50 ms"
+    tau_rate_max: PositiveTime = written("50 ms")
     plateau_intervals: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.0
     plateau_margin: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
     plateau_k_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 4.0
@@ -196,14 +196,14 @@ class CusumDetectorSpec(SpecModel):
 
     kind: Literal["cusum"] = "cusum"
     event: EventName = "obstacle"
-    tau_fast: PositiveTime = "0.5 ms"
-    tau_slow: PositiveTime = "50 ms"
+    tau_fast: PositiveTime = written("0.5 ms")
+    tau_slow: PositiveTime = written("50 ms")
     drift: Annotated[float, Field(ge=0)] = 0.5
     limit: Annotated[float, Field(gt=0)] = 10.0
-    floor: PositiveForce = "0.3 uN"
+    floor: PositiveForce = written("0.3 uN")
     direction: Direction = "rising"
-    arm_after: NonNegativeTime = "150 ms"
-    refractory: NonNegativeTime = "50 ms"
+    arm_after: NonNegativeTime = written("150 ms")
+    refractory: NonNegativeTime = written("50 ms")
 
     _slow = field_validator("tau_slow")(_after("tau_fast", strict=True))
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 from pydantic import Discriminator, Field, Tag
 
 from micropush.resources import DEFAULT_PROFILE
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.spec.detectors import DetectorSpec
 from micropush.spec.geometry import Pose, ShapeSpec
 from micropush.spec.limits import LimitsSpec
@@ -40,8 +40,8 @@ class WorkpieceSpec(SpecModel):
     """The nominal part: outline, thickness (m), weight (N) and expected pose."""
 
     shape: ShapeSpec
-    thickness: PositiveLength = "200 um"
-    weight: Annotated[Force, Field(gt=0)] = "1.1 uN"
+    thickness: PositiveLength = written("200 um")
+    weight: Annotated[Force, Field(gt=0)] = written("1.1 uN")
     nominal_pose: Pose = Field(default_factory=Pose)
 
 
@@ -50,9 +50,9 @@ class GoalSpec(SpecModel):
 
     x: Length
     y: Length
-    theta: Angle = "0 deg"
-    tolerance_position: Annotated[Length, Field(ge=0)] = "10 um"
-    tolerance_angle: Annotated[Angle, Field(ge=0)] = "2 deg"
+    theta: Angle = written("0 deg")
+    tolerance_position: Annotated[Length, Field(ge=0)] = written("10 um")
+    tolerance_angle: Annotated[Angle, Field(ge=0)] = written("2 deg")
 
 
 class SettingsSpec(SpecModel):

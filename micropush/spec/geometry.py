@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.spec.quantities import Point2, PositiveLength
 from micropush.units import Angle, Length
 
@@ -32,9 +32,9 @@ _REL_TOL = 1e-9
 class Pose(SpecModel):
     """A planar pose: position of the object frame (m) and its rotation θ (rad)."""
 
-    x: Length = "0 um"
-    y: Length = "0 um"
-    theta: Angle = "0 deg"
+    x: Length = written("0 um")
+    y: Length = written("0 um")
+    theta: Angle = written("0 deg")
 
 
 class RectangleSpec(SpecModel):

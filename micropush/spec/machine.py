@@ -147,7 +147,7 @@ def si_value(value: str | float) -> object:
         return value
     for dimension in DIMENSIONS:
         try:
-            return parse_quantity(value, dimension)  # type: ignore[arg-type]
+            return parse_quantity(value, dimension)  # type: ignore[arg-type]  # each of DIMENSIONS is a dimension parse_quantity takes
         except UnitError:
             continue
     return value
@@ -216,9 +216,9 @@ def check_machine(
                     declared = ", ".join(variables) or "none"
                     text = f"not a variable of this machine; declared: {declared}"
                     errors.append(_error("variable", text, loc, var))
-                elif isinstance(si_value(expr), str):
+                elif isinstance(text_expr := si_value(expr), str):
                     try:
-                        check_expression(expr, samples, "number")
+                        check_expression(text_expr, samples, "number")
                     except ExpressionError as e:
                         errors.append(_error("expression", e.message, loc, expr))
         awaited = list(getattr(action, "until", None) or ())

@@ -219,7 +219,9 @@ class MacroSpec(SpecModel):
                     f"macro {self.name!r} needs with: {', '.join(missing)} (no default)",
                 )
             )
-        merged = {k: p.default for k, p in self.parameters.items() if p.default is not None}
+        merged: dict[str, object] = {
+            k: p.default for k, p in self.parameters.items() if p.default is not None
+        }
         merged |= values
         template = self._template or {
             "initial": self.initial,

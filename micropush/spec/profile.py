@@ -27,7 +27,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from micropush.errors import ConfigError, Issue
 from micropush.facts import SAMPLE_RATE_HZ, SensorFacts
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.spec.detectors import DetectorSpec, default_detectors
 from micropush.spec.limits import LimitsSpec
 from micropush.spec.quantities import NonNegativeLength, Point2, PositiveLength, Range
@@ -90,8 +90,8 @@ class GuardSpec(SpecModel):
     """
 
     site: Literal["device", "host"] = "device"
-    latency: NonNegativeTime = "0.1 ms"
-    link_latency: NonNegativeTime = "1 ms"
+    latency: NonNegativeTime = written("0.1 ms")
+    link_latency: NonNegativeTime = written("1 ms")
 
 
 class RunPolicySpec(SpecModel):
@@ -106,11 +106,11 @@ class RunPolicySpec(SpecModel):
     (``noise_warning`` event).
     """
 
-    approach_tare: PositiveTime = "20 ms"
-    positioning_speed: PositiveVelocity = "1 mm/s"
+    approach_tare: PositiveTime = written("20 ms")
+    positioning_speed: PositiveVelocity = written("1 mm/s")
     move_timeout_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 2.0
-    move_timeout_margin: NonNegativeTime = "1 s"
-    fault_stall: PositiveTime = "10 ms"
+    move_timeout_margin: NonNegativeTime = written("1 s")
+    fault_stall: PositiveTime = written("10 ms")
     noise_warning: Annotated[float, Field(gt=1, allow_inf_nan=False)] = 3.0
 
 
@@ -122,10 +122,10 @@ class BaselineSpec(SpecModel):
     :class:`micropush.signals.baseline.BaselineTracker`)."""
 
     track: bool = True
-    tau: Annotated[Time, Field(gt=0)] = "0.5 s"
-    band: Annotated[Force, Field(gt=0)] = "0.15 uN"
-    limit: Annotated[Force, Field(ge=0)] = "2 uN"
-    gate: Annotated[Time, Field(gt=0)] = "5 ms"
+    tau: Annotated[Time, Field(gt=0)] = written("0.5 s")
+    band: Annotated[Force, Field(gt=0)] = written("0.15 uN")
+    limit: Annotated[Force, Field(ge=0)] = written("2 uN")
+    gate: Annotated[Time, Field(gt=0)] = written("5 ms")
 
 
 def _whole_samples(profile: ProfileSpec, field: str, value: float) -> list[str]:
@@ -150,8 +150,8 @@ class ProfileSpec(SpecModel):
     name: str
     kind: str
     description: str = ""
-    sample_rate: PositiveFrequency = f"{SAMPLE_RATE_HZ:g} Hz"
-    block: PositiveTime = "50 ms"
+    sample_rate: PositiveFrequency = written(f"{SAMPLE_RATE_HZ:g} Hz")
+    block: PositiveTime = written("50 ms")
     guard: GuardSpec = Field(default_factory=GuardSpec)
     runtime: RunPolicySpec = Field(default_factory=RunPolicySpec)
     limits: LimitsSpec = Field(default_factory=LimitsSpec)
@@ -263,8 +263,8 @@ class PusherSpec(SpecModel):
     acting only while the part slips).
     """
 
-    stiffness: PositiveStiffness = "8 N/m"
-    lateral_stiffness: PositiveStiffness = "80 N/m"
+    stiffness: PositiveStiffness = written("8 N/m")
+    lateral_stiffness: PositiveStiffness = written("80 N/m")
     tip_friction: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.25
     tip_friction_range: tuple[
         Annotated[float, Field(ge=0, allow_inf_nan=False)],
@@ -291,13 +291,13 @@ class SensorSpec(SpecModel):
     zero error and ``offset_drift`` its random walk (N/√s).
     """
 
-    sensitivity: Annotated[Sensitivity, Field(gt=0)] = "0.27 V/uN"
-    noise_rms: Annotated[Force, Field(ge=0)] = "0.05 uN"
-    bandwidth: PositiveFrequency = "2 kHz"
+    sensitivity: Annotated[Sensitivity, Field(gt=0)] = written("0.27 V/uN")
+    noise_rms: Annotated[Force, Field(ge=0)] = written("0.05 uN")
+    bandwidth: PositiveFrequency = written("2 kHz")
     adc_bits: Annotated[int, Field(ge=8, le=24)] = 16
-    adc_range: Annotated[Voltage, Field(gt=0)] = "10 V"
-    offset: Force = "0.3 uN"
-    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = "0.01 uN/s**0.5"
+    adc_range: Annotated[Voltage, Field(gt=0)] = written("10 V")
+    offset: Force = written("0.3 uN")
+    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = written("0.01 uN/s**0.5")
 
 
 class StageAxisSpec(SpecModel):
@@ -362,8 +362,8 @@ class StagesSpec(SpecModel):
 class CameraSpec(SpecModel):
     """The top-view camera: frame rate (Hz), pixel size on the substrate (m), noise (px)."""
 
-    frame_rate: PositiveFrequency = "30 Hz"
-    pixel_size: PositiveLength = "2 um"
+    frame_rate: PositiveFrequency = written("30 Hz")
+    pixel_size: PositiveLength = written("2 um")
     pixel_noise: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.3
 
 
@@ -375,16 +375,16 @@ class RotationStageSpec(SpecModel):
     the pusher must touch nothing while it turns."""
 
     enabled: bool = False
-    axis: Point2 = ("0 um", "0 um")
-    speed: Annotated[Frequency, Field(gt=0)] = "10 deg/s"
-    resolution: Annotated[Angle, Field(ge=0)] = "0.001 deg"
-    error: Annotated[Angle, Field(ge=0)] = "0.002 deg"
+    axis: Point2 = written(("0 um", "0 um"))
+    speed: Annotated[Frequency, Field(gt=0)] = written("10 deg/s")
+    resolution: Annotated[Angle, Field(ge=0)] = written("0.001 deg")
+    error: Annotated[Angle, Field(ge=0)] = written("0.002 deg")
 
 
 class ContactsSpec(SpecModel):
     """Contacts between parts and obstacles: stiffness (N/m) and friction coefficient."""
 
-    object_stiffness: PositiveStiffness = "50 N/m"
+    object_stiffness: PositiveStiffness = written("50 N/m")
     object_friction: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.3
 
 
@@ -400,7 +400,7 @@ class FaultSpec(SpecModel):
 
     device: Literal["stage", "force", "camera"]
     kind: Literal["no_connection", "nan", "stall", "command_loss"]
-    at: NonNegativeTime = "0 s"
+    at: NonNegativeTime = written("0 s")
 
     @model_validator(mode="after")
     def _sensor_faults_on_the_sensor(self) -> Self:
@@ -498,8 +498,8 @@ class PiControllerSpec(SpecModel):
     port: Annotated[int, Field(ge=1, le=65535)] = 50000
     device: str = "/dev/ttyUSB0"
     baudrate: Annotated[int, Field(gt=0)] = 115200
-    timeout: PositiveTime = "1 s"
-    servo_rate: PositiveFrequency = "10 kHz"
+    timeout: PositiveTime = written("1 s")
+    servo_rate: PositiveFrequency = written("10 kHz")
 
 
 class PiAxesSpec(SpecModel):
@@ -509,8 +509,8 @@ class PiAxesSpec(SpecModel):
 
     x: str = "1"
     y: str = "2"
-    time_constant: PositiveTime = "1 ms"
-    on_target_window: PositiveLength = "0.1 um"
+    time_constant: PositiveTime = written("1 ms")
+    on_target_window: PositiveLength = written("0.1 um")
 
 
 class SimulatedSourceSpec(SourceSpec):
@@ -697,8 +697,8 @@ class HeartbeatSpec(SpecModel):
     """Heartbeats both ways: each side sends one every ``period`` (s); a side that hears
     none for ``timeout`` (s) stops: the target stops motion, the host aborts the run."""
 
-    period: PositiveTime = "5 ms"
-    timeout: PositiveTime = "15 ms"
+    period: PositiveTime = written("5 ms")
+    timeout: PositiveTime = written("15 ms")
 
     @model_validator(mode="after")
     def _timeout_spans_periods(self) -> Self:
@@ -717,17 +717,17 @@ class RtSensorSpec(SpecModel):
     host's checks follow it): RMS noise (N), bandwidth (Hz), the cantilever's stiffness
     (N/m) and the zero's drift density (N/√s)."""
 
-    noise_rms: Annotated[Force, Field(gt=0)] = "0.05 uN"
-    bandwidth: PositiveFrequency = "400 Hz"
-    stiffness: PositiveStiffness = "8 N/m"
-    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = "0.01 uN/s**0.5"
+    noise_rms: Annotated[Force, Field(gt=0)] = written("0.05 uN")
+    bandwidth: PositiveFrequency = written("400 Hz")
+    stiffness: PositiveStiffness = written("8 N/m")
+    offset_drift: Annotated[ForceNoiseDensity, Field(ge=0)] = written("0.01 uN/s**0.5")
 
 
 class RtVisionSpec(SpecModel):
     """A vision system that puts its pose estimates of the part on the same bus, at
     ``frame_rate`` (Hz)."""
 
-    frame_rate: PositiveFrequency = "30 Hz"
+    frame_rate: PositiveFrequency = written("30 Hz")
 
 
 class RtProfileSpec(ProfileSpec):
@@ -738,13 +738,13 @@ class RtProfileSpec(ProfileSpec):
     """
 
     kind: Literal["rt"]
-    sample_rate: PositiveFrequency = "1 kHz"
-    guard: GuardSpec = Field(default_factory=lambda: GuardSpec(site="device", latency="1 ms"))
+    sample_rate: PositiveFrequency = written("1 kHz")
+    guard: GuardSpec = written({"site": "device", "latency": "1 ms"})
     can: CanSpec = Field(default_factory=CanSpec)
     heartbeat: HeartbeatSpec = Field(default_factory=HeartbeatSpec)
     sensor: RtSensorSpec = Field(default_factory=RtSensorSpec)
     vision: RtVisionSpec | None = None
-    connect_timeout: PositiveTime = "2 s"
+    connect_timeout: PositiveTime = written("2 s")
     experiment_settings: dict[
         Literal["tip_friction"],
         tuple[
@@ -764,7 +764,7 @@ class RtProfileSpec(ProfileSpec):
     _given: dict[str, float] = PrivateAttr(default_factory=dict)
 
     def settable(self) -> dict[str, tuple[float, float]]:
-        return dict(self.experiment_settings)
+        return {str(name): bounds for name, bounds in self.experiment_settings.items()}
 
     def sensor_facts(self) -> SensorFacts:
         return _facts(self.sample_rate, self.sensor, self.sensor.stiffness)

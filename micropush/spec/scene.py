@@ -12,7 +12,7 @@ from typing import Annotated, Literal, Self
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from micropush.spec.base import SpecModel
+from micropush.spec.base import SpecModel, written
 from micropush.spec.geometry import Pose, ShapeSpec
 from micropush.spec.quantities import Point2
 from micropush.units import Force, Frequency, Length, Time
@@ -81,8 +81,8 @@ class FrictionSpec(SpecModel):
     kinetic: Annotated[float, Field(gt=0)] = 0.35
     static_ratio: Annotated[float, Field(ge=1)] = 1.35
     ageing: Annotated[float, Field(ge=0)] = 0.14
-    ageing_time: Annotated[Time, Field(gt=0)] = "1 ms"
-    adhesion: Annotated[Force, Field(ge=0)] = "4.9 uN"
+    ageing_time: Annotated[Time, Field(gt=0)] = written("1 ms")
+    adhesion: Annotated[Force, Field(ge=0)] = written("4.9 uN")
 
 
 class FieldSpec(SpecModel):
@@ -97,13 +97,13 @@ class FieldSpec(SpecModel):
     """
 
     variation: Annotated[float, Field(ge=0)] = 0.15
-    correlation_length: Annotated[Length, Field(gt=0)] = "40 um"
-    drift_time: Annotated[Time, Field(gt=0)] = "20 s"
+    correlation_length: Annotated[Length, Field(gt=0)] = written("40 um")
+    drift_time: Annotated[Time, Field(gt=0)] = written("20 s")
     modes: Annotated[int, Field(ge=1, le=MAX_MODES)] = 8
-    jump_rate: Annotated[Frequency, Field(ge=0)] = "0.12 Hz"
+    jump_rate: Annotated[Frequency, Field(ge=0)] = written("0.12 Hz")
     jump_size: Annotated[float, Field(ge=0)] = 0.5
     roughness: Annotated[float, Field(ge=0)] = 0.2
-    roughness_length: Annotated[Length, Field(gt=0)] = "5 um"
+    roughness_length: Annotated[Length, Field(gt=0)] = written("5 um")
 
     @field_validator("jump_rate")
     @classmethod
@@ -157,5 +157,5 @@ class SceneSpec(SpecModel):
     friction: FrictionSpec = Field(default_factory=FrictionSpec)
     field: FieldSpec = Field(default_factory=FieldSpec)
     objects: list[ObjectSpec] = Field(default_factory=list)
-    initial_dwell: Annotated[Time, Field(ge=0)] = "30 s"
-    pusher_start: Point2 = ("0 um", "-600 um")
+    initial_dwell: Annotated[Time, Field(ge=0)] = written("30 s")
+    pusher_start: Point2 = written(("0 um", "-600 um"))

@@ -176,7 +176,8 @@ def enum_names(message: str, signal: str) -> tuple[str, ...]:
 def value_table(name: str) -> dict[str, int]:
     """A named value table of the DBC (``DetectorKind``, ``Direction``): name -> code, the
     codes a ``ParamSet`` of ``kind`` or ``direction`` takes as its value."""
-    tables = database().dbc.value_tables if database().dbc else None
+    dbc = database().dbc
+    tables = dbc.value_tables if dbc is not None else None
     if not tables or name not in tables:
         raise KeyError(f"no value table {name!r} in {DBC_FILE}")
     return {str(v): int(k) for k, v in sorted(tables[name].items())}

@@ -523,7 +523,11 @@ class RtTargetRig(RigBase):
         self._next_id = self._next_id % 255 + 1
         move_id = self._next_id
         msg = GuardedMove(
-            move_id, (float(target_xy[0]), float(target_xy[1])), speed_m_per_s, until, max_force_N
+            move_id,
+            (float(target_xy[0]), float(target_xy[1])),
+            speed_m_per_s,
+            frozenset(until),
+            max_force_N,
         )
         ack: GuardedMoveAck = self._request(msg, ("move", move_id))
         if ack.result == "out_of_travel":

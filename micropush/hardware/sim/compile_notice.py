@@ -21,7 +21,7 @@ COMPILE_NOTICE = (
 )
 
 
-class _FirstCompile(event.Listener):  # type: ignore[misc]
+class _FirstCompile(event.Listener):
     """Calls ``say`` at the start of the first compilation it hears of."""
 
     def __init__(self, say: Callable[[str], None]) -> None:

@@ -318,7 +318,7 @@ class SimulatedRig(RigBase):
         self.xy = XYStage(
             _axis(profile.stages.x),
             _axis(profile.stages.y),
-            tuple(self.params.pusher_start),
+            (float(self.params.pusher_start[0]), float(self.params.pusher_start[1])),
             self.dt,
         )
         self.unreachable = {f.device for f in profile.faults if f.kind == "no_connection"}
@@ -434,7 +434,7 @@ class SimulatedRig(RigBase):
             self.moves.ended(end)
         frames = self._frames(s0, n, poses)
         if self._truth is not None:
-            rows = {
+            rows: dict[str, np.ndarray] = {
                 "force_true": spring,
                 "stage_actual": actual,
                 "contact": contact,
