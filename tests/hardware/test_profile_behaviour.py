@@ -282,6 +282,11 @@ def test_a_silent_host_leaves_the_stage_holding_within_one_timeout(rig: Any) -> 
     stream.velocity((0.0, -0.2e-3))
     _wait(rig, 0.005)
     last = rig.samples  # the host falls silent here
+    beat = getattr(rig, "last_heartbeat", None)
+    if beat is not None:
+        # a target runs ahead of the samples the host has read: its last command arrived
+        # by the sample of the target's latest heartbeat at the latest
+        last = max(last, beat.sample)
     y_last = rig.stage.position()[1]
     run_until_done(rig, stream.status, limit_s=_BACKLOG_S)
     assert stream.status.outcome == "aborted" and stream.status.reason == "silence"
