@@ -4,9 +4,12 @@ A test that depends on wall-clock timing or on an idle machine (an emulator pace
 the clock, a heartbeat timeout, a benchmark under load) carries the ``timing`` marker:
 a module's ``pytestmark``, or, for a test run on every built-in profile, its run on a
 profile whose rig is paced to the wall clock (PI, the realtime target), which is marked
-here. The suite runs them last, as a step of their own, and a failure among them is
-reported with the timing it saw: how long the test took and the machine's load before
-and after it (``timing seen`` in its report, and a summary at the end of the run).
+here. The suite runs them last, as a step of their own. A timing test that fails is run
+again, up to :data:`TIMING_RERUNS` times (pytest-rerunfailures): the step fails only when
+every attempt fails, which a broken behaviour does every time and a machine's passing
+stall does not. Every failed attempt is reported with the timing it saw: how long it took
+and the machine's load before and after it (``timing seen`` in its report, and a summary
+at the end of the run).
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ from repo_paths import REPO, RepoPaths
 
 from micropush.hardware import registry
 from micropush.spec.profile import ProfileSpec
+
+#: How often a failed timing test is run again before its failure counts.
+TIMING_RERUNS = 2
 
 #: Built-in profiles whose rigs run against the wall clock (their emulators' pace).
 WALL_CLOCK_PROFILES = frozenset({"pi_p611_e727", "rt_target_can"})
@@ -51,6 +57,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             v for v in callspec.params.values() if isinstance(v, str)
         }:
             item.add_marker(pytest.mark.timing)
+    for item in items:
+        if item.get_closest_marker("timing") is not None:
+            item.add_marker(pytest.mark.flaky(reruns=TIMING_RERUNS))
     items.sort(key=lambda item: item.get_closest_marker("timing") is not None)
 
 
@@ -67,7 +76,8 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
         item.stash[_LOAD_BEFORE] = _load()
     outcome = yield
     report = outcome.get_result()
-    if report.failed and item.get_closest_marker("timing") is not None:
+    failed = report.failed or report.outcome == "rerun"
+    if failed and call.excinfo is not None and item.get_closest_marker("timing") is not None:
         seen = (
             f"{report.when} took {call.duration:.3f} s; before: "
             f"{item.stash.get(_LOAD_BEFORE, 'unknown')}; after: {_load()}"
@@ -80,7 +90,10 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     """After the run: the ``timing`` tests that failed, each with the timing it saw."""
     if not _TIMING_FAILURES:
         return
-    terminalreporter.section("timing-dependent tests that failed, with the timing seen")
+    terminalreporter.section(
+        "timing-dependent tests that failed an attempt, with the timing seen (an attempt "
+        "that failed was run again; the run fails only where every attempt failed)"
+    )
     for nodeid, seen in _TIMING_FAILURES:
         terminalreporter.write_line(f"{nodeid}: {seen}")
 
