@@ -138,24 +138,22 @@ def test_a_write_that_fails_inside_hdf5_aborts_cleanly_without_a_crash(
     tmp_path: Path, size: int
 ) -> None:
     # A file-size limit makes HDF5's own write fail, as a disk filled by another
-    # process would: no traceback, exit 1, a clear reason.
+    # process would: no traceback, exit 1, a clear reason. The kernels are compiled and
+    # cached first, without the limit, whatever ran before: numba's cache is files too.
+    def run(out: Path, limit: int | None) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-m", "micropush", "run", str(PUSH_ONCE), "--out", str(out)]
+        return subprocess.run(
+            [*command, "--no-progress"],
+            capture_output=True,
+            text=True,
+            preexec_fn=None if limit is None else (lambda: _limited(limit)),
+            timeout=300,
+        )
+
+    warm = run(tmp_path / "warm", None)
+    assert warm.returncode == 0, warm.stderr
     out = tmp_path / "run"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "micropush",
-            "run",
-            str(PUSH_ONCE),
-            "--out",
-            str(out),
-            "--no-progress",
-        ],
-        capture_output=True,
-        text=True,
-        preexec_fn=lambda: _limited(size),
-        timeout=300,
-    )
+    proc = run(out, size)
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr
     s = read_summary(out)
