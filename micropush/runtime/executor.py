@@ -669,16 +669,7 @@ class Executor:
         """
         if max_force is not None:
             until = {*until, "pressed"}
-        try:
-            self.supervisor.check_target(target)
-        except SafetyViolation as exc:
-            self._event(
-                Event(
-                    "travel_limit", self.rig.time, "supervisor", 0.0, self.rig.samples - 1, str(exc)
-                ),
-                target_um=[target[0] * 1e6, target[1] * 1e6],
-            )
-            raise Abort(str(exc), "travel_limit") from exc
+        self._check_travel(target)
         start = self.rig.stage.position()
         rate = force_rate(start, target, speed, self.rig.force.facts.stiffness_N_per_m)
         status = self.guard.move(target, speed, until, max_force)
@@ -691,6 +682,25 @@ class Executor:
             **({} if max_force is None else {"max_force_uN": max_force * 1e6}),
         )
         return self._follow(status, set(until), start)
+
+    def _check_travel(self, target: tuple[float, float], what: str = "") -> None:
+        """Abort the run, recording a ``travel_limit`` event, if ``target`` (m) lies
+        outside the supervisor's travel box; ``what`` says what the target is."""
+        try:
+            self.supervisor.check_target(target)
+        except SafetyViolation as exc:
+            self._event(
+                Event(
+                    "travel_limit",
+                    self.rig.time,
+                    "supervisor",
+                    0.0,
+                    self.rig.samples - 1,
+                    f"{what}{exc}",
+                ),
+                target_um=[target[0] * 1e6, target[1] * 1e6],
+            )
+            raise Abort(f"{what}{exc}", "travel_limit") from exc
 
     def streamed_move(self, request: StreamRequest, steer: Steer) -> Outcome:
         """Move under the armed guard while ``steer`` changes the velocity or setpoint.
@@ -708,20 +718,7 @@ class Executor:
         start = self.rig.stage.position()
         x0, x1, y0, y1 = request.box(start)
         for corner in ((x0, y0), (x1, y1)):
-            try:
-                self.supervisor.check_target(corner)
-            except SafetyViolation as exc:
-                self._event(
-                    Event(
-                        "travel_limit",
-                        self.rig.time,
-                        "supervisor",
-                        0.0,
-                        self.rig.samples - 1,
-                        f"the stream's travel box: {exc}",
-                    ),
-                )
-                raise Abort(f"the stream's travel box: {exc}", "travel_limit") from exc
+            self._check_travel(corner, "the stream's travel box: ")
         guard = cast(StreamingGuard, self.guard)
         stream = guard.stream(request)
         until = set(request.events)

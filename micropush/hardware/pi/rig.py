@@ -298,16 +298,8 @@ class PiRig(RigBase):
         # from where the controller holds the stage now: the last target, or where a
         # stop left it (STP and HLT make the position reached the target)
         held = client.targets(list(self._axes))
-        x0, y0 = held[self._axes[0]], held[self._axes[1]]
-        dx, dy = target[0] - x0, target[1] - y0
-        distance = math.hypot(dx, dy)
-        share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
-        client.set_velocity(
-            {
-                a: max(MIN_AXIS_SPEED, speed_m_per_s * f)
-                for a, f in zip(self._axes, share, strict=True)
-            }
-        )
+        here = (held[self._axes[0]], held[self._axes[1]])
+        distance = self._path_velocity(here, target, speed_m_per_s)
         # the move starts, and its deadline runs, on the recorder's clock: the host may
         # be behind what the controller has recorded
         start = client.recorded_count(1)
@@ -376,16 +368,23 @@ class PiRig(RigBase):
         )
         self._drive((x, y), target, math.hypot(vx, vy))
 
-    def _drive(self, here: tuple[float, float], target: tuple[float, float], speed: float) -> None:
-        """Send the controller to ``target`` (m) along a straight line at ``speed`` (m/s)."""
-        client = self._require()
+    def _path_velocity(
+        self, here: tuple[float, float], target: tuple[float, float], speed: float
+    ) -> float:
+        """Set each axis' velocity so that a move from ``here`` to ``target`` (m) is a
+        straight line at ``speed`` (m/s) (``VEL``); returns its length, m."""
         dx, dy = target[0] - here[0], target[1] - here[1]
         distance = math.hypot(dx, dy)
         share = (abs(dx) / distance, abs(dy) / distance) if distance > 0 else (1.0, 1.0)
-        client.set_velocity(
+        self._require().set_velocity(
             {a: max(MIN_AXIS_SPEED, speed * f) for a, f in zip(self._axes, share, strict=True)}
         )
-        client.move(dict(zip(self._axes, target, strict=True)))
+        return distance
+
+    def _drive(self, here: tuple[float, float], target: tuple[float, float], speed: float) -> None:
+        """Send the controller to ``target`` (m) along a straight line at ``speed`` (m/s)."""
+        self._path_velocity(here, target, speed)
+        self._require().move(dict(zip(self._axes, target, strict=True)))
 
     def _follow_stream(self, client: GcsClient, s0: int, xy: np.ndarray) -> None:
         """After a read in a stream: end it at its duration, abort it at the edge of its

@@ -984,50 +984,59 @@ class Decoder:
             f"{name} has no decoder", arbitration_id=db_msg.frame_id, message=name
         )
 
-    def _go(self, db_msg: DbMessage, v: dict[str, Any]) -> GuardedMove:
-        move_id = int(v["move_id"])
-        if self._target is None or self._target[0] != move_id:
-            last = "none" if self._target is None else f"move {self._target[0]}"
+    @staticmethod
+    def _check_pair(
+        db_msg: DbMessage, first: str, waiting: tuple[int, object] | None, move_id: int
+    ) -> None:
+        """Refuse a Go frame whose first half (``first``, the half ``waiting``) did not
+        come last with its move id."""
+        if waiting is None or waiting[0] != move_id:
+            last = "none" if waiting is None else f"move {waiting[0]}"
             raise CanPairingError(
-                f"GuardedMoveGo of move {move_id} came without its GuardedMoveTarget "
+                f"{db_msg.name} of move {move_id} came without its {first} "
                 f"(the last one waiting: {last})",
                 arbitration_id=db_msg.frame_id,
                 message=db_msg.name,
                 move_id=move_id,
             )
-        _, target = self._target
+
+    @staticmethod
+    def _ends(v: dict[str, Any]) -> tuple[frozenset[str], float | None]:
+        """The events and the force cap (None for 0) a Go frame ends its move on."""
+        until = frozenset(e for e in until_events() if v[f"until_{e}"])
+        return until, float(v["max_force"]) if v["max_force"] != 0 else None
+
+    def _go(self, db_msg: DbMessage, v: dict[str, Any]) -> GuardedMove:
+        move_id = int(v["move_id"])
+        waiting = self._target
+        self._check_pair(db_msg, "GuardedMoveTarget", waiting, move_id)
+        assert waiting is not None
         self._target = None
-        max_force = float(v["max_force"])
+        until, max_force = self._ends(v)
         return GuardedMove(
             move_id=move_id,
-            target_xy_m=target,
+            target_xy_m=waiting[1],
             speed_m_per_s=float(v["speed"]),
-            until=frozenset(e for e in until_events() if v[f"until_{e}"]),
-            max_force_N=max_force if v["max_force"] != 0 else None,
+            until=until,
+            max_force_N=max_force,
         )
 
     def _stream_go(self, db_msg: DbMessage, v: dict[str, Any]) -> StreamMove:
         move_id = int(v["move_id"])
-        if self._bounds is None or self._bounds[0] != move_id:
-            last = "none" if self._bounds is None else f"move {self._bounds[0]}"
-            raise CanPairingError(
-                f"StreamGo of move {move_id} came without its StreamBounds "
-                f"(the last one waiting: {last})",
-                arbitration_id=db_msg.frame_id,
-                message=db_msg.name,
-                move_id=move_id,
-            )
-        _, b = self._bounds
+        waiting = self._bounds
+        self._check_pair(db_msg, "StreamBounds", waiting, move_id)
+        assert waiting is not None
+        b = waiting[1]
         self._bounds = None
-        max_force = float(v["max_force"])
+        until, max_force = self._ends(v)
         return StreamMove(
             move_id=move_id,
             reach_xy_m=(float(b["reach_x"]), float(b["reach_y"])),
             timeout_s=float(b["timeout"]),
             duration_s=float(b["duration"]),
             max_speed_m_per_s=float(v["max_speed"]),
-            until=frozenset(e for e in until_events() if v[f"until_{e}"]),
-            max_force_N=max_force if v["max_force"] != 0 else None,
+            until=until,
+            max_force_N=max_force,
         )
 
     def _telemetry(

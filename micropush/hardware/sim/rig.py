@@ -483,15 +483,9 @@ class SimulatedRig(RigBase):
             raise HardwareError("this rig guards on the host: use its guard's move")
         start = self.xy.setpoint
         duration = self.xy.move(target_xy, speed_m_per_s)
-        if self._bank is not None and self.device_guard:
-            speed = self.xy.speed_m_per_s
-            rate = force_rate(start, target_xy, speed, self.facts.stiffness_N_per_m)
-            self._bank.new_move(rate, speed, max_force_N)
-            self._stops = self._bank.stops(until or ())
-        self._ctl[CTL_FIRED_SAMPLE] = -1.0
-        self._ctl[CTL_ENDED] = 0.0
-        self._fired = None
-        self._streaming = False
+        speed = self.xy.speed_m_per_s
+        rate = force_rate(start, target_xy, speed, self.facts.stiffness_N_per_m)
+        self._new_trajectory(rate, speed, max_force_N, until or (), streaming=False)
         status = self.moves.begin(target_xy, speed_m_per_s, self._samples, duration)
         if not self.xy.is_moving():
             self.moves.ended(MoveEnd("arrived", self._samples - 1))
@@ -511,14 +505,9 @@ class SimulatedRig(RigBase):
             request.timeout_s,
         )
         speed = request.max_speed_m_per_s
-        if self._bank is not None and guarded:
-            rate = self.facts.stiffness_N_per_m * speed
-            self._bank.new_move(rate, speed, request.max_force_N)
-            self._stops = self._bank.stops(request.events)
-        self._ctl[CTL_FIRED_SAMPLE] = -1.0
-        self._ctl[CTL_ENDED] = 0.0
-        self._fired = None
-        self._streaming = True
+        rate = self.facts.stiffness_N_per_m * speed
+        until = request.events if guarded else frozenset()
+        self._new_trajectory(rate, speed, request.max_force_N, until, streaming=True)
         status = self.moves.begin(
             start, speed, self._samples, request.duration_s, silence_s=request.timeout_s
         )
@@ -537,6 +526,26 @@ class SimulatedRig(RigBase):
         lost = self.command_loss_from is not None and self._samples >= self.command_loss_from
         if not lost:
             self.xy.command(*command)
+
+    def _new_trajectory(
+        self,
+        rate: float,
+        speed: float,
+        max_force_N: float | None,
+        until: Collection[str],
+        *,
+        streaming: bool,
+    ) -> None:
+        """A trajectory starts: the device guard's detectors follow its force rate (N/s)
+        and speed (m/s) and end it on ``until``; nothing of the last one has fired or
+        ended it."""
+        if self._bank is not None and self.device_guard:
+            self._bank.new_move(rate, speed, max_force_N)
+            self._stops = self._bank.stops(until)
+        self._ctl[CTL_FIRED_SAMPLE] = -1.0
+        self._ctl[CTL_ENDED] = 0.0
+        self._fired = None
+        self._streaming = streaming
 
     def stop_move(self, reason: str) -> None:
         """A stop from the host reaches the stage after the link latency; the device's
